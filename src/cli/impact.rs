@@ -1,0 +1,177 @@
+//! `shatter impact`: one impact, written to a run folder.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use shatter::impact::{Impact, ImpactSpeed};
+use shatter::output::{
+    Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary,
+};
+use shatter::sample::{io, orientation::parse_orientation};
+
+use super::sample::{CrystallineArgs, load_params};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Kind {
+    /// hcp sphere (type I), generated from --radius-mm.
+    Crystalline,
+}
+
+#[derive(Args)]
+pub struct ImpactArgs {
+    /// Read the sample from this folder (particles.csv, bonds.csv) instead of generating one.
+    #[arg(long, conflicts_with = "kind")]
+    sample: Option<PathBuf>,
+    /// Sample to generate when no --sample folder is given.
+    #[arg(long, value_enum, default_value = "crystalline")]
+    kind: Kind,
+    #[command(flatten)]
+    generator: CrystallineArgs,
+    /// Collision energy K = M v^2 / 2, J.
+    #[arg(long, conflicts_with = "velocity_m_s")]
+    energy_j: Option<f64>,
+    /// Impact velocity, m/s (default 120 when no energy is given).
+    #[arg(long)]
+    velocity_m_s: Option<f64>,
+    /// Realization seed: draws the Weibull breaking thresholds.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Rotation "rx,ry,rz" (degrees about fixed axes) applied to the sample before impact.
+    #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
+    orientation: String,
+    /// Maximum simulated time, us (overrides run.max_time_s).
+    #[arg(long)]
+    max_time_us: Option<f64>,
+    /// Write a thermo.csv row every this many steps.
+    #[arg(long, default_value_t = 100)]
+    thermo_every: u64,
+    /// Output folder.
+    #[arg(long, short, default_value = "runs/impact")]
+    out: PathBuf,
+}
+
+pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
+    let mut params = load_params(&a.generator.params)?;
+    if let Some(t) = a.max_time_us {
+        anyhow::ensure!(
+            t.is_finite() && t > 0.0,
+            "--max-time-us {t} is invalid: expected a finite number > 0"
+        );
+        params.run.max_time_s = t * 1e-6;
+    }
+    anyhow::ensure!(
+        a.thermo_every >= 1,
+        "--thermo-every 0 is invalid: expected at least 1"
+    );
+    let (sample, source) = match &a.sample {
+        Some(dir) => (
+            io::read_sample(dir).context("reading the sample folder")?,
+            dir.display().to_string(),
+        ),
+        None => match a.kind {
+            Kind::Crystalline => (
+                a.generator.generate(&params)?,
+                format!(
+                    "crystalline radius_mm={} lattice_rotation={}",
+                    a.generator.radius_mm, a.generator.lattice_rotation
+                ),
+            ),
+        },
+    };
+    let orientation = parse_orientation(&a.orientation)?;
+    let speed = match (a.energy_j, a.velocity_m_s) {
+        (Some(k), _) => ImpactSpeed::Energy(k),
+        (None, Some(v)) => ImpactSpeed::Velocity(v),
+        (None, None) => ImpactSpeed::Velocity(120.0),
+    };
+    let mut impact = Impact::prepare(&sample, &params, speed, orientation, a.seed)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("creating the output folder {}", a.out.display()))?;
+    write_params(&a.out, &impact.sim.params)?;
+    let mut thermo = ThermoWriter::create(&a.out)?;
+
+    let bar = progress_bar(params.run.max_time_s);
+    bar.set_message(format!(
+        "{} particles, {} bonds, v = {:.1} m/s",
+        sample.len(),
+        sample.bonds.len(),
+        impact.velocity
+    ));
+    let start = Instant::now();
+    let outcome = impact.run(a.thermo_every, |sim, th| {
+        bar.set_position((sim.time * 1e9) as u64);
+        bar.set_message(format!("broken bonds {}", th.broken_bonds));
+        thermo.write(th)
+    })?;
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+
+    let sim = &impact.sim;
+    write_fragments(&a.out, &outcome.fragments)?;
+    write_breaks(&a.out, &sim.breaks)?;
+    let e0 = outcome.initial_thermo.total;
+    let summary = Summary {
+        sample: source,
+        n_particles: sim.particles.len(),
+        n_bonds: sim.n_bonds_initial,
+        mass_kg: impact.mass,
+        energy_j: impact.energy,
+        velocity_m_s: impact.velocity,
+        orientation_deg: a.orientation.clone(),
+        seed: a.seed,
+        broken_bonds: sim.broken_bonds(),
+        broken_fraction: sim.broken_bonds() as f64 / sim.n_bonds_initial.max(1) as f64,
+        n_fragments: outcome.stats.count,
+        largest_fragment_mass_fraction: outcome.stats.largest,
+        m21: outcome.stats.m21,
+        time_step_s: sim.params.run.time_step_s,
+        steps: sim.steps,
+        simulated_time_s: sim.time,
+        first_contact_s: sim.first_contact,
+        last_break_s: sim.last_break(),
+        wall_time_s: wall,
+        end_reason: outcome.end_reason.as_str().to_string(),
+        energy_balance_error: (outcome.final_thermo.total - e0).abs() / e0,
+        damping_loss_j: outcome.final_thermo.ledger.damping_loss,
+        fracture_loss_j: outcome.final_thermo.ledger.fracture_loss,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+    };
+    write_summary(&a.out, &summary)?;
+    println!(
+        "{} particles, {} bonds, K = {:.4} J (v = {:.2} m/s): {} bonds broken ({:.2}%), {} fragments, \
+         m_1st/M = {:.4}, m21 = {:.4e}; {} steps, {:.1} us simulated ({}), {:.1} s wall -> {}",
+        summary.n_particles,
+        summary.n_bonds,
+        summary.energy_j,
+        summary.velocity_m_s,
+        summary.broken_bonds,
+        100.0 * summary.broken_fraction,
+        summary.n_fragments,
+        summary.largest_fragment_mass_fraction,
+        summary.m21,
+        summary.steps,
+        summary.simulated_time_s * 1e6,
+        summary.end_reason,
+        wall,
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// A bar over simulated time (ns) on a terminal; hidden otherwise.
+fn progress_bar(max_time_s: f64) -> ProgressBar {
+    let bar = ProgressBar::new((max_time_s * 1e9) as u64);
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] t = {pos} ns / {len} ns  {msg}")
+            .expect("valid template"),
+    );
+    bar
+}

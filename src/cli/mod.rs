@@ -1,0 +1,56 @@
+//! Command-line interface: parsing (clap), thread pool, error reporting at the edge (anyhow).
+
+mod bench;
+mod impact;
+mod sample;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// shatter: DEM simulation of brittle impact fragmentation.
+#[derive(Parser)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fire a bonded sample at the hard plate and report its fragments.
+    Impact(impact::ImpactArgs),
+    /// Generate a sample and write it as a sample folder.
+    Sample(sample::SampleArgs),
+    /// Measure ns per bond-step and per particle-step.
+    Bench(bench::BenchArgs),
+}
+
+/// Runs the command; errors are printed with their context and give exit code 1.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = cli.threads {
+        anyhow::ensure!(n >= 1, "--threads {n} is invalid: expected at least 1");
+        pool = pool.num_threads(n);
+    }
+    let pool = pool.build()?;
+    pool.install(|| match cli.command {
+        Command::Impact(a) => impact::run(a),
+        Command::Sample(a) => sample::run(a),
+        Command::Bench(a) => bench::run(a),
+    })
+}

@@ -1,0 +1,304 @@
+//! Beam-truss bond: a 3D Euler-Bernoulli beam between two particle centres (MODEL.md section 1).
+//!
+//! The bond joins particles i and j. Cross-section diameter d_b gives A = pi d_b^2 / 4,
+//! I_b = pi d_b^4 / 64 and J = 2 I_b. At creation it stores its rest length L0 and, in the body
+//! frame of each end particle, the bond frame (x axis along the initial chord, y perpendicular),
+//! so the frame turns with the particle.
+//!
+//! At time t, with chord d = x_j - x_i, L = |d|, n = d / L, P = I - n n^T, and the current end
+//! axes e_i, e_j (x) and y_i, y_j (y):
+//!
+//! - axial strain eps = (L - L0) / L0; bending vectors b_i = n x e_i, b_j = n x e_j;
+//!   twist s = n . (y_i x y_j);
+//! - stored energy, with k_b = 2 E_b I_b / L0:
+//!   U = (1/2) E_b A L0 eps^2 + k_b (b_i.b_i + b_i.b_j + b_j.b_j) + (G_b J / (2 L0)) s^2;
+//! - g_i = k_b (2 b_i + b_j), g_j = k_b (b_i + 2 b_j), h = G_b J s / L0,
+//!   q = e_i x g_i + e_j x g_j + h (y_i x y_j);
+//! - force on j: F_j = -E_b A eps n - P q / L, force on i: F_i = -F_j;
+//! - torque on i: T_i = -e_i x (g_i x n) - h [ (n.y_i) y_j - (y_i.y_j) n ];
+//! - torque on j: T_j = -e_j x (g_j x n) - h [ (y_i.y_j) n - (n.y_j) y_i ].
+//!
+//! Every force and torque is the exact gradient of U, so the bond conserves energy, linear and
+//! angular momentum (F_i + F_j = 0, T_i + T_j + d x F_j = 0). For small angles it is the balanced
+//! Euler-Bernoulli element: end moments (2 E I / L0)(2 phi_i + phi_j), transverse force
+//! 6 E I (phi_i + phi_j) / L0^2.
+//!
+//! Breaking (the paper's elliptic rule): with theta_i = atan2(|n x e_i|, n . e_i),
+//! the bond breaks the first step at which (eps / eps_th)^2 + max(theta_i, theta_j) / theta_th >= 1.
+//! Torsion does not enter the rule. With `tension_only`, negative strain counts as zero.
+
+use glam::DVec3;
+
+/// Stiffness coefficients of one beam, precomputed from its material and rest length.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeamStiffness {
+    /// Axial rigidity E_b A, N.
+    pub axial: f64,
+    /// Bending coefficient k_b = 2 E_b I_b / L0, N m.
+    pub bending: f64,
+    /// Torsional coefficient G_b J / L0, N m.
+    pub torsion: f64,
+}
+
+impl BeamStiffness {
+    /// Coefficients for Young's modulus `e` (Pa), shear modulus `g` (Pa), cross-section diameter
+    /// `d` (m) and rest length `l0` (m).
+    pub fn new(e: f64, g: f64, d: f64, l0: f64) -> Self {
+        let area = std::f64::consts::PI * d * d / 4.0;
+        let i_b = std::f64::consts::PI * d.powi(4) / 64.0;
+        let j = 2.0 * i_b;
+        Self {
+            axial: e * area,
+            bending: 2.0 * e * i_b / l0,
+            torsion: g * j / l0,
+        }
+    }
+
+    /// Axial spring constant E_b A / L0 (N/m).
+    pub fn axial_spring(&self, l0: f64) -> f64 {
+        self.axial / l0
+    }
+}
+
+/// Current geometry of a bond: chord and the two end frames, in world coordinates.
+#[derive(Debug, Clone, Copy)]
+pub struct BeamGeometry {
+    /// Chord d = x_j - x_i, m.
+    pub chord: DVec3,
+    /// Bond x axis as end i sees it (unit).
+    pub e_i: DVec3,
+    /// Bond y axis at end i (unit, perpendicular to e_i).
+    pub y_i: DVec3,
+    /// Bond x axis as end j sees it (unit).
+    pub e_j: DVec3,
+    /// Bond y axis at end j (unit).
+    pub y_j: DVec3,
+}
+
+/// What the beam law returns for one bond.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BeamResponse {
+    /// Force on particle j, N (the force on i is its negative).
+    pub force_j: DVec3,
+    /// Torque on particle i, N m.
+    pub torque_i: DVec3,
+    /// Torque on particle j, N m.
+    pub torque_j: DVec3,
+    /// Stored elastic energy U, J.
+    pub energy: f64,
+    /// Axial strain eps.
+    pub strain: f64,
+    /// Larger of the two bending angles, rad.
+    pub bending_angle: f64,
+}
+
+/// Evaluates the beam law (forces, torques, energy and breaking measures) for one bond.
+#[inline]
+pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
+    let len = g.chord.length();
+    let n = g.chord / len;
+    let eps = (len - l0) / l0;
+    let b_i = n.cross(g.e_i);
+    let b_j = n.cross(g.e_j);
+    let yy = g.y_i.cross(g.y_j);
+    let s = n.dot(yy);
+
+    let g_i = k.bending * (2.0 * b_i + b_j);
+    let g_j = k.bending * (b_i + 2.0 * b_j);
+    let h = k.torsion * s;
+    let q = g.e_i.cross(g_i) + g.e_j.cross(g_j) + h * yy;
+    let q_perp = q - n * n.dot(q);
+
+    let force_j = -k.axial * eps * n - q_perp / len;
+    let yi_yj = g.y_i.dot(g.y_j);
+    let torque_i = -g.e_i.cross(g_i.cross(n)) - h * (n.dot(g.y_i) * g.y_j - yi_yj * n);
+    let torque_j = -g.e_j.cross(g_j.cross(n)) - h * (yi_yj * n - n.dot(g.y_j) * g.y_i);
+
+    let energy = 0.5 * k.axial * l0 * eps * eps
+        + k.bending * (b_i.length_squared() + b_i.dot(b_j) + b_j.length_squared())
+        + 0.5 * k.torsion * s * s;
+
+    let theta_i = b_i.length().atan2(n.dot(g.e_i));
+    let theta_j = b_j.length().atan2(n.dot(g.e_j));
+    BeamResponse {
+        force_j,
+        torque_i,
+        torque_j,
+        energy,
+        strain: eps,
+        bending_angle: theta_i.max(theta_j),
+    }
+}
+
+/// Which term of the breaking rule dominated when a bond broke.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BreakMode {
+    /// The strain term (eps / eps_th)^2 was the larger.
+    Axial,
+    /// The bending term max(theta) / theta_th was the larger.
+    Bending,
+}
+
+impl BreakMode {
+    /// Name used in output files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BreakMode::Axial => "axial",
+            BreakMode::Bending => "bending",
+        }
+    }
+}
+
+/// The elliptic breaking rule: returns the two terms (strain, bending); the bond breaks when
+/// their sum reaches 1.
+#[inline]
+pub fn breaking_terms(
+    r: &BeamResponse,
+    eps_th: f64,
+    theta_th: f64,
+    tension_only: bool,
+) -> (f64, f64) {
+    let eps = if tension_only {
+        r.strain.max(0.0)
+    } else {
+        r.strain
+    };
+    let a = eps / eps_th;
+    (a * a, r.bending_angle / theta_th)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DQuat;
+
+    fn stiffness() -> BeamStiffness {
+        BeamStiffness::new(6e9, 6e9, 0.5e-3, 0.5e-3)
+    }
+
+    /// A generic deformed state: two particles with their own rotations.
+    struct State {
+        xi: DVec3,
+        xj: DVec3,
+        qi: DQuat,
+        qj: DQuat,
+    }
+
+    const EX: DVec3 = DVec3::X;
+    const EY: DVec3 = DVec3::Y;
+
+    fn geom(s: &State) -> BeamGeometry {
+        BeamGeometry {
+            chord: s.xj - s.xi,
+            e_i: s.qi * EX,
+            y_i: s.qi * EY,
+            e_j: s.qj * EX,
+            y_j: s.qj * EY,
+        }
+    }
+
+    fn deformed() -> State {
+        State {
+            xi: DVec3::new(1e-6, -2e-6, 0.5e-6),
+            xj: DVec3::new(0.5e-3 * 1.004, 3e-6, -4e-6),
+            qi: DQuat::from_scaled_axis(DVec3::new(0.01, -0.02, 0.015)),
+            qj: DQuat::from_scaled_axis(DVec3::new(-0.012, 0.008, 0.03)),
+        }
+    }
+
+    #[test]
+    fn forces_are_minus_energy_gradient() {
+        let k = stiffness();
+        let l0 = 0.5e-3;
+        let s = deformed();
+        let r = beam_bond(&geom(&s), l0, &k);
+        let h = 1e-10;
+        for axis in 0..3 {
+            let mut dx = DVec3::ZERO;
+            dx[axis] = h;
+            let up = State { xj: s.xj + dx, ..deformed() };
+            let dn = State { xj: s.xj - dx, ..deformed() };
+            let du = beam_bond(&geom(&up), l0, &k).energy - beam_bond(&geom(&dn), l0, &k).energy;
+            let fd = -du / (2.0 * h);
+            let scale = r.force_j.length();
+            assert!((fd - r.force_j[axis]).abs() < 1e-6 * scale, "F_j[{axis}] {fd} vs {}", r.force_j[axis]);
+        }
+    }
+
+    #[test]
+    fn torques_are_minus_energy_gradient() {
+        let k = stiffness();
+        let l0 = 0.5e-3;
+        let s = deformed();
+        let r = beam_bond(&geom(&s), l0, &k);
+        let h = 1e-7;
+        for axis in 0..3 {
+            let mut w = DVec3::ZERO;
+            w[axis] = h;
+            let rot = |d: f64| DQuat::from_scaled_axis(w * d);
+            for end in 0..2 {
+                let (up, dn) = if end == 0 {
+                    (
+                        State { qi: rot(1.0) * s.qi, ..deformed() },
+                        State { qi: rot(-1.0) * s.qi, ..deformed() },
+                    )
+                } else {
+                    (
+                        State { qj: rot(1.0) * s.qj, ..deformed() },
+                        State { qj: rot(-1.0) * s.qj, ..deformed() },
+                    )
+                };
+                let du = beam_bond(&geom(&up), l0, &k).energy
+                    - beam_bond(&geom(&dn), l0, &k).energy;
+                let fd = -du / (2.0 * h);
+                let t = if end == 0 { r.torque_i } else { r.torque_j };
+                assert!(
+                    (fd - t[axis]).abs() < 1e-6 * t.length(),
+                    "T{end}[{axis}] {fd} vs {}",
+                    t[axis]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn action_reaction_and_moment_balance() {
+        let k = stiffness();
+        let s = deformed();
+        let g = geom(&s);
+        let r = beam_bond(&g, 0.5e-3, &k);
+        let m = r.torque_i + r.torque_j + g.chord.cross(r.force_j);
+        assert!(m.length() < 1e-12 * r.torque_i.length().max(1e-30), "{m}");
+    }
+
+    #[test]
+    fn small_angle_limit_is_euler_bernoulli() {
+        // End i rotated by phi about z, end j fixed, chord along x: transverse force
+        // 6 E I phi / L^2 and end moments (2 E I / L)(2 phi, phi).
+        let (e, d, l) = (6e9, 0.5e-3, 0.5e-3);
+        let k = BeamStiffness::new(e, e, d, l);
+        let ib = std::f64::consts::PI * d.powi(4) / 64.0;
+        let phi = 1e-5;
+        let s = State {
+            xi: DVec3::ZERO,
+            xj: DVec3::new(l, 0.0, 0.0),
+            qi: DQuat::from_rotation_z(phi),
+            qj: DQuat::IDENTITY,
+        };
+        let r = beam_bond(&geom(&s), l, &k);
+        let f_expect = 6.0 * e * ib * phi / (l * l);
+        assert!((r.force_j.y - f_expect).abs() < 1e-4 * f_expect, "{} vs {f_expect}", r.force_j.y);
+        assert!((r.torque_i.z + 4.0 * e * ib * phi / l).abs() < 1e-4 * 4.0 * e * ib * phi / l);
+        assert!((r.torque_j.z + 2.0 * e * ib * phi / l).abs() < 1e-4 * 2.0 * e * ib * phi / l);
+        assert!((r.bending_angle - phi).abs() < 1e-12);
+    }
+
+    #[test]
+    fn breaking_rule_terms() {
+        let r = BeamResponse { strain: -0.01, bending_angle: 0.03, ..Default::default() };
+        let (a, b) = breaking_terms(&r, 0.02, 0.06, false);
+        assert!((a - 0.25).abs() < 1e-15 && (b - 0.5).abs() < 1e-15);
+        let (a, _) = breaking_terms(&r, 0.02, 0.06, true);
+        assert_eq!(a, 0.0);
+    }
+}

@@ -1,0 +1,198 @@
+//! Hertz contact between two spheres, with normal damping and regularised Coulomb friction
+//! (MODEL.md section 2; Pöschel & Schwager, *Computational Granular Dynamics*, ch. 3).
+//!
+//! Overlap xi = r_i + r_j - |x_j - x_i| > 0, unit normal n = (x_j - x_i) / |x_j - x_i|.
+//! Effective radius 1/R = 1/r_i + 1/r_j, effective modulus 1/E* = (1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j.
+//!
+//! - Normal: F_n = (4/3) E* sqrt(R) xi^(3/2) - gamma_n v_n (N), repulsive only (clipped at 0),
+//!   with v_n = (v_c,j - v_c,i) . n, the normal relative velocity (positive when separating).
+//! - Tangential: F_t = -min(gamma_t |v_t|, mu |F_n|) t_hat, v_t the tangential relative velocity
+//!   at the contact point (including w x r terms), t_hat = v_t / |v_t|.
+//! - Lever arms a_i = r_i - xi/2, a_j = r_j - xi/2 (so a_i + a_j = |x_j - x_i| and angular
+//!   momentum is conserved): torque on i = a_i n x F_i, on j = -a_j n x F_j.
+//! - Stored energy (8/15) E* sqrt(R) xi^(5/2) (J); dissipated power -(F_damp . v_rel) >= 0 (W).
+
+use glam::DVec3;
+
+/// Coefficients of a contact law, shared by all pairs of one kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactCoefficients {
+    /// (4/3) E*, Pa.
+    pub hertz: f64,
+    /// Normal damping gamma_n, kg/s.
+    pub gamma_n: f64,
+    /// Tangential damping gamma_t, kg/s.
+    pub gamma_t: f64,
+    /// Coulomb friction coefficient mu.
+    pub friction: f64,
+}
+
+impl ContactCoefficients {
+    /// Coefficients between materials (E_a, nu_a) and (E_b, nu_b).
+    pub fn new(
+        e_a: f64,
+        nu_a: f64,
+        e_b: f64,
+        nu_b: f64,
+        gamma_n: f64,
+        gamma_t: f64,
+        friction: f64,
+    ) -> Self {
+        let e_star = 1.0 / ((1.0 - nu_a * nu_a) / e_a + (1.0 - nu_b * nu_b) / e_b);
+        Self {
+            hertz: 4.0 / 3.0 * e_star,
+            gamma_n,
+            gamma_t,
+            friction,
+        }
+    }
+
+    /// Contact stiffness dF_n/dxi = (3/2)(4/3) E* sqrt(R xi) (N/m) at overlap `xi`.
+    pub fn stiffness(&self, r_eff: f64, xi: f64) -> f64 {
+        1.5 * self.hertz * (r_eff * xi).sqrt()
+    }
+}
+
+/// Kinematics of one side of a contact.
+#[derive(Debug, Clone, Copy)]
+pub struct Body {
+    /// Centre, m.
+    pub x: DVec3,
+    /// Velocity, m/s.
+    pub v: DVec3,
+    /// Angular velocity, rad/s.
+    pub w: DVec3,
+    /// Radius, m.
+    pub r: f64,
+}
+
+/// What the contact law returns for one pair.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactResponse {
+    /// Force on body j, N (the force on i is its negative).
+    pub force_j: DVec3,
+    /// Torque on body i, N m.
+    pub torque_i: DVec3,
+    /// Torque on body j, N m.
+    pub torque_j: DVec3,
+    /// Stored Hertz energy, J.
+    pub energy: f64,
+    /// Power dissipated by damping and friction, W (>= 0).
+    pub dissipation: f64,
+    /// Magnitude of the normal force, N.
+    pub normal_force: f64,
+}
+
+/// The contact force between two overlapping spheres; `None` when they do not overlap.
+#[inline]
+pub fn hertz_contact(a: &Body, b: &Body, c: &ContactCoefficients) -> Option<ContactResponse> {
+    let d = b.x - a.x;
+    let dist2 = d.length_squared();
+    let reach = a.r + b.r;
+    if dist2 >= reach * reach {
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let n = d / dist;
+    let xi = reach - dist;
+    let r_eff = a.r * b.r / reach;
+    let arm_a = a.r - 0.5 * xi;
+    let arm_b = b.r - 0.5 * xi;
+    let v_rel = (b.v + b.w.cross(-arm_b * n)) - (a.v + a.w.cross(arm_a * n));
+    Some(contact_response(n, xi, r_eff, v_rel, arm_a, arm_b, c))
+}
+
+/// The shared normal + tangential law, given the contact normal (from i to j), overlap,
+/// effective radius, relative contact velocity of j with respect to i, and the lever arms.
+#[inline]
+pub fn contact_response(
+    n: DVec3,
+    xi: f64,
+    r_eff: f64,
+    v_rel: DVec3,
+    arm_i: f64,
+    arm_j: f64,
+    c: &ContactCoefficients,
+) -> ContactResponse {
+    let sqrt_r_xi = (r_eff * xi).sqrt();
+    let elastic = c.hertz * sqrt_r_xi * xi;
+    let v_n = v_rel.dot(n);
+    let normal = (elastic - c.gamma_n * v_n).max(0.0);
+    let damping_n = normal - elastic;
+
+    let v_t = v_rel - v_n * n;
+    let speed_t = v_t.length();
+    let f_t = if speed_t > 0.0 {
+        let mag = (c.gamma_t * speed_t).min(c.friction * normal);
+        -mag / speed_t * v_t
+    } else {
+        DVec3::ZERO
+    };
+    let force_j = normal * n + f_t;
+    ContactResponse {
+        force_j,
+        torque_i: (arm_i * n).cross(-f_t),
+        torque_j: (-arm_j * n).cross(f_t),
+        energy: 0.4 * elastic * xi,
+        dissipation: -(damping_n * v_n + f_t.dot(v_t)),
+        normal_force: normal,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn coeff() -> ContactCoefficients {
+        ContactCoefficients::new(3e9, 0.2, 3e9, 0.2, 1e-4, 1e-4, 1.0)
+    }
+
+    fn body(x: DVec3, v: DVec3, w: DVec3) -> Body {
+        Body { x, v, w, r: 0.25e-3 }
+    }
+
+    #[test]
+    fn no_force_without_overlap() {
+        let a = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+        let b = body(DVec3::new(0.5e-3, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO);
+        assert!(hertz_contact(&a, &b, &coeff()).is_none());
+    }
+
+    #[test]
+    fn normal_force_is_minus_energy_gradient() {
+        let c = ContactCoefficients { gamma_n: 0.0, gamma_t: 0.0, ..coeff() };
+        let at = |dx: f64| {
+            let a = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+            let b = body(DVec3::new(0.49e-3 + dx, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO);
+            hertz_contact(&a, &b, &c).unwrap()
+        };
+        let h = 1e-10;
+        let fd = -(at(h).energy - at(-h).energy) / (2.0 * h);
+        let f = at(0.0).force_j.x;
+        assert!((fd - f).abs() < 1e-6 * f, "{fd} vs {f}");
+    }
+
+    #[test]
+    fn momentum_and_angular_momentum_balance() {
+        let a = body(DVec3::ZERO, DVec3::new(1.0, 2.0, 0.0), DVec3::new(100.0, 0.0, 30.0));
+        let b = body(DVec3::new(0.3e-3, 0.3e-3, 0.1e-3), DVec3::new(-1.0, 0.5, 3.0), DVec3::new(0.0, -50.0, 20.0));
+        let r = hertz_contact(&a, &b, &coeff()).unwrap();
+        // Forces -F on a, +F on b; total torque about the origin must vanish.
+        let total = r.torque_i + r.torque_j + (b.x - a.x).cross(r.force_j);
+        // Round-off scale: the largest term, |d| |F|.
+        let scale = (b.x - a.x).length() * r.force_j.length();
+        assert!(total.length() < 1e-14 * scale, "{total}");
+        assert!(r.dissipation >= 0.0);
+    }
+
+    #[test]
+    fn friction_is_capped_by_coulomb() {
+        let c = ContactCoefficients { gamma_t: 1e6, ..coeff() };
+        let a = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
+        let b = body(DVec3::new(0.49e-3, 0.0, 0.0), DVec3::new(0.0, 5.0, 0.0), DVec3::ZERO);
+        let r = hertz_contact(&a, &b, &c).unwrap();
+        let ft = r.force_j.y.abs();
+        assert!((ft - c.friction * r.normal_force).abs() < 1e-12 * ft);
+        assert!(r.force_j.y < 0.0);
+    }
+}

@@ -1,0 +1,80 @@
+//! Velocity Verlet for translation, and its rotational counterpart for spheres (MODEL.md section 3).
+//!
+//! With forces F(t) and torques T(t), per particle of mass m and moment of inertia I
+//! (isotropic, so there is no gyroscopic term):
+//!
+//! 1. half kick: v += (dt/2) F / m, w += (dt/2) T / I;
+//! 2. drift: x += dt v; rotate: q <- exp(dt w) q (the exact rotation by angle |w| dt about w),
+//!    renormalised;
+//! 3. forces and torques at the new positions and orientations (the step pipeline);
+//! 4. half kick with the new forces.
+//!
+//! The scheme is second order, time-reversible and symplectic for the translational part; the
+//! energy error stays bounded, of order (omega dt)^2 for the fastest mode omega.
+
+use glam::{DQuat, DVec3};
+
+/// Half kick (stages 1 and 4): `half_dt` = dt / 2.
+#[inline]
+pub fn half_kick(
+    v: &mut DVec3,
+    w: &mut DVec3,
+    f: DVec3,
+    t: DVec3,
+    inv_mass: f64,
+    inv_inertia: f64,
+    half_dt: f64,
+) {
+    *v += (half_dt * inv_mass) * f;
+    *w += (half_dt * inv_inertia) * t;
+}
+
+/// Drift and rotate (stage 2).
+#[inline]
+pub fn drift_rotate(x: &mut DVec3, q: &mut DQuat, v: DVec3, w: DVec3, dt: f64) {
+    *x += dt * v;
+    let angle = w * dt;
+    if angle != DVec3::ZERO {
+        *q = (DQuat::from_scaled_axis(angle) * *q).normalize();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn harmonic_oscillator_energy_is_bounded_and_second_order() {
+        // x'' = -x, one period: the phase error of velocity Verlet is O(dt^2).
+        let run = |dt: f64| {
+            let (mut x, mut v, mut w, mut q) = (DVec3::X, DVec3::ZERO, DVec3::ZERO, DQuat::IDENTITY);
+            let steps = (2.0 * std::f64::consts::PI / dt).round() as usize;
+            let mut f = -x;
+            let mut worst: f64 = 0.0;
+            for _ in 0..steps {
+                half_kick(&mut v, &mut w, f, DVec3::ZERO, 1.0, 1.0, dt / 2.0);
+                drift_rotate(&mut x, &mut q, v, w, dt);
+                f = -x;
+                half_kick(&mut v, &mut w, f, DVec3::ZERO, 1.0, 1.0, dt / 2.0);
+                worst = worst.max((0.5 * (x.length_squared() + v.length_squared()) - 0.5).abs());
+            }
+            (x - DVec3::X * (steps as f64 * dt).cos()).length().max(worst)
+        };
+        let (e1, e2) = (run(0.02), run(0.01));
+        assert!(e1 < 1e-3, "{e1}");
+        let order = (e1 / e2).log2();
+        assert!((order - 2.0).abs() < 0.2, "order {order}");
+    }
+
+    #[test]
+    fn rotation_is_exact_for_constant_spin() {
+        let mut q = DQuat::IDENTITY;
+        let mut x = DVec3::ZERO;
+        let w = DVec3::new(0.0, 0.0, 2.0);
+        for _ in 0..1000 {
+            drift_rotate(&mut x, &mut q, DVec3::ZERO, w, 1e-3);
+        }
+        let expect = DQuat::from_rotation_z(2.0);
+        assert!(q.dot(expect).abs() > 1.0 - 1e-12);
+    }
+}

@@ -1,0 +1,15 @@
+//! The discrete element engine: state, interaction laws, neighbour search, integrator and the
+//! time-step pipeline ([`simulation::Simulation::step`]).
+
+pub mod beam;
+pub mod hertz;
+pub mod incidence;
+pub mod integrator;
+pub mod neighbors;
+pub mod plate;
+pub mod simulation;
+pub mod stability;
+pub mod state;
+pub mod thresholds;
+
+pub use simulation::{BreakEvent, Ledger, Simulation, Thermo};

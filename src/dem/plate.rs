@@ -1,0 +1,47 @@
+//! Contact between a sphere and the hard plate z = 0 (normal +z), MODEL.md section 2.
+//!
+//! The same Hertz law as particle-particle contacts ([`super::hertz::contact_response`]) with
+//! R = r_i and 1/E* = (1 - nu_p^2)/E^p + (1 - nu_w^2)/E^w. Overlap xi = r_i - z_i; the contact
+//! point lies a distance a = r_i - xi below the centre. The plate is immovable: the force and
+//! torque act on the particle only, and the force on the plate is reported.
+
+use glam::DVec3;
+
+use super::hertz::{Body, ContactCoefficients, ContactResponse, contact_response};
+
+/// Force (N) and torque (N m) on a particle touching the plate z = 0; `None` without overlap.
+/// In the returned response, `force_j`/`torque_j` act on the particle.
+#[inline]
+pub fn plate_contact(p: &Body, c: &ContactCoefficients) -> Option<ContactResponse> {
+    let xi = p.r - p.x.z;
+    if xi <= 0.0 {
+        return None;
+    }
+    let arm = p.r - xi;
+    // The plate plays body i (at rest), the particle body j, the normal points from plate to it.
+    let v_rel = p.v + p.w.cross(-arm * DVec3::Z);
+    Some(contact_response(DVec3::Z, xi, p.r, v_rel, 0.0, arm, c))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plate_pushes_up_and_damps() {
+        let c = ContactCoefficients::new(3e9, 0.2, 1e12, 0.2, 1e-4, 1e-4, 1.0);
+        let p = Body {
+            x: DVec3::new(0.0, 0.0, 0.24e-3),
+            v: DVec3::new(0.0, 0.0, -1.0),
+            w: DVec3::ZERO,
+            r: 0.25e-3,
+        };
+        let r = plate_contact(&p, &c).unwrap();
+        let xi: f64 = 0.01e-3;
+        let elastic = c.hertz * (0.25e-3 * xi).sqrt() * xi;
+        assert!((r.force_j.z - (elastic + 1e-4)).abs() < 1e-9 * elastic);
+        assert!(r.dissipation > 0.0);
+        let above = Body { x: DVec3::new(0.0, 0.0, 0.26e-3), ..p };
+        assert!(plate_contact(&above, &c).is_none());
+    }
+}

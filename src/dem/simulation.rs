@@ -1,0 +1,593 @@
+//! The simulation: state, the time-step pipeline and the energy ledger.
+//!
+//! [`Simulation::step`] is the whole pipeline of one time step, stage by stage. Each stage is a
+//! method that loops over particles, bonds or contact pairs in parallel (rayon) in fixed-size
+//! chunks; pair forces go to per-pair buffers and are gathered per particle in a fixed order,
+//! and every sum is formed chunk by chunk in index order, so results are bit-identical for any
+//! thread count.
+
+use glam::{DMat3, DVec3};
+use rayon::prelude::*;
+
+use super::beam::{BeamStiffness, BreakMode, beam_bond, breaking_terms};
+use super::hertz::{Body, ContactCoefficients, hertz_contact};
+use super::incidence::{Incidence, PairForce};
+use super::integrator::{drift_rotate, half_kick};
+use super::neighbors::VerletList;
+use super::plate::plate_contact;
+use super::stability::{CriticalStep, bond_critical_step, contact_critical_step};
+use super::state::{Bonds, Particles};
+use super::thresholds::{ThresholdLaw, draw_thresholds};
+use crate::params::Params;
+use crate::sample::{BondLabel, Sample};
+use crate::{Error, Result};
+
+/// Items per parallel work unit (also the granularity of the deterministic partial sums).
+const CHUNK: usize = 2048;
+
+/// Compact the bond arrays once this fraction of slots is broken.
+const COMPACT_FRACTION: f64 = 0.02;
+
+/// One broken bond.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BreakEvent {
+    /// Simulated time of the break, s.
+    pub time: f64,
+    /// Index of the bond in the sample.
+    pub bond: u32,
+    /// Bond midpoint at the break, m.
+    pub midpoint: DVec3,
+    /// Unit chord direction (i to j) at the break.
+    pub direction: DVec3,
+    /// The bond's label.
+    pub label: BondLabel,
+    /// The dominant term of the breaking rule.
+    pub mode: BreakMode,
+}
+
+/// Energies of the current state and losses so far, J; plate force, N.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Ledger {
+    /// Elastic energy stored in intact bonds.
+    pub bond_energy: f64,
+    /// Elastic energy stored in particle-particle and particle-plate contacts.
+    pub contact_energy: f64,
+    /// Energy dissipated by contact damping and friction so far.
+    pub damping_loss: f64,
+    /// Elastic energy released by broken bonds so far.
+    pub fracture_loss: f64,
+    /// Normal force on the plate, N.
+    pub plate_force: f64,
+    /// Particles touching the plate.
+    pub plate_contacts: usize,
+    /// Overlapping particle pairs.
+    pub particle_contacts: usize,
+}
+
+/// A snapshot of the observables written to `thermo.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thermo {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Translational kinetic energy, J.
+    pub kinetic: f64,
+    /// Rotational kinetic energy, J.
+    pub rotational: f64,
+    /// The ledger at this time.
+    pub ledger: Ledger,
+    /// Kinetic + rotational + stored energies + losses, J: conserved.
+    pub total: f64,
+    /// Bonds broken so far.
+    pub broken_bonds: usize,
+    /// Total linear momentum, kg m/s.
+    pub momentum: DVec3,
+    /// Total angular momentum about the origin (orbital + spin), kg m^2/s.
+    pub angular_momentum: DVec3,
+}
+
+/// The state of one simulation and everything its step pipeline needs.
+pub struct Simulation {
+    /// Parameters (validated).
+    pub params: Params,
+    /// Particle state.
+    pub particles: Particles,
+    /// Intact bonds.
+    pub bonds: Bonds,
+    /// Contact candidates.
+    pub contacts: VerletList,
+    /// Energies and losses.
+    pub ledger: Ledger,
+    /// Break events, in order.
+    pub breaks: Vec<BreakEvent>,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Time of the first plate contact, s.
+    pub first_contact: Option<f64>,
+    /// Number of bonds in the sample.
+    pub n_bonds_initial: usize,
+    bond_incidence: Incidence,
+    bond_buffer: Vec<PairForce>,
+    contact_buffer: Vec<PairForce>,
+    particle_coeff: ContactCoefficients,
+    plate_coeff: ContactCoefficients,
+    skin: f64,
+    broken_slots: usize,
+    new_breaks: Vec<(u32, BreakMode)>,
+    dissipation: f64,
+}
+
+impl Simulation {
+    /// Sets up a sample at rest with thresholds drawn from `seed`; checks the time step
+    /// against the bond network's stability limit.
+    pub fn new(sample: &Sample, params: &Params, seed: u64) -> Result<Self> {
+        params.validate()?;
+        if sample.is_empty() {
+            return Err(Error::InvalidInput("the sample has no particles".into()));
+        }
+        let particles = Particles::from_sample(sample, params.elements.density_kg_m3);
+        let beams = &params.beams;
+        let law = ThresholdLaw {
+            strain_scale: beams.strain_threshold,
+            bending_scale: beams.bending_threshold_deg.to_radians(),
+            shape: beams.weibull_shape,
+        };
+        let thresholds = draw_thresholds(&law, sample.bonds.len(), seed)?;
+        let mut bonds = Bonds::default();
+        for (k, (b, th)) in sample.bonds.iter().zip(thresholds).enumerate() {
+            let chord = sample.position[b.j as usize] - sample.position[b.i as usize];
+            let l0 = sample.rest_length(b);
+            if !(l0 > 0.0 && chord.length() > 0.0) {
+                return Err(Error::InvalidInput(format!(
+                    "bond {k} ({}-{}) has zero length; particles of a bond must not coincide",
+                    b.i, b.j
+                )));
+            }
+            let k_b = BeamStiffness::new(
+                beams.youngs_modulus_pa,
+                beams.shear_modulus_pa,
+                beams.diameter_m,
+                l0,
+            );
+            bonds.push(b.i, b.j, k as u32, chord, l0, k_b, th, b.label);
+        }
+        let el = &params.elements;
+        let it = &params.interaction;
+        let particle_coeff = ContactCoefficients::new(
+            el.youngs_modulus_pa,
+            el.poisson_ratio,
+            el.youngs_modulus_pa,
+            el.poisson_ratio,
+            it.gamma_n,
+            it.gamma_t,
+            it.friction,
+        );
+        let plate_coeff = ContactCoefficients::new(
+            el.youngs_modulus_pa,
+            el.poisson_ratio,
+            params.plate.youngs_modulus_pa,
+            params.plate.poisson_ratio,
+            it.gamma_n,
+            it.gamma_t,
+            it.friction,
+        );
+        let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
+        let bond_incidence = Incidence::build(particles.len(), &bonds.i, &bonds.j);
+        let mut sim = Self {
+            params: params.clone(),
+            n_bonds_initial: bonds.len(),
+            bond_buffer: vec![PairForce::default(); bonds.len()],
+            particles,
+            bonds,
+            contacts: VerletList::default(),
+            ledger: Ledger::default(),
+            breaks: Vec::new(),
+            time: 0.0,
+            steps: 0,
+            first_contact: None,
+            bond_incidence,
+            contact_buffer: Vec::new(),
+            particle_coeff,
+            plate_coeff,
+            skin: params.run.neighbor_skin * 2.0 * r_max,
+            broken_slots: 0,
+            new_breaks: Vec::new(),
+            dissipation: 0.0,
+        };
+        sim.check_time_step(0.0)?;
+        sim.rebuild_neighbors();
+        sim.compute_forces(false);
+        sim.record_breaks();
+        Ok(sim)
+    }
+
+    /// The estimated critical time step, for bonds and for contacts at relative speed `speed`.
+    pub fn critical_step(&self, speed: f64) -> Option<CriticalStep> {
+        let p = &self.particles;
+        let mut best: Option<CriticalStep> = bond_critical_step(p, &self.bonds).map(|dt| {
+            CriticalStep {
+                dt,
+                limited_by: "beam bonds",
+            }
+        });
+        let (m, r) = p
+            .mass
+            .iter()
+            .zip(&p.radius)
+            .fold((0.0f64, f64::INFINITY), |(m, r), (&mi, &ri)| {
+                (m.max(mi), r.min(ri))
+            });
+        let candidates = [
+            (
+                contact_critical_step(&self.plate_coeff, m, r, speed),
+                "Hertz contact with the plate",
+            ),
+            (
+                contact_critical_step(&self.particle_coeff, 0.5 * m, 0.5 * r, speed),
+                "Hertz contact between particles",
+            ),
+        ];
+        for (dt, what) in candidates {
+            if let Some(dt) = dt
+                && best.as_ref().is_none_or(|b| dt < b.dt)
+            {
+                best = Some(CriticalStep {
+                    dt,
+                    limited_by: what,
+                });
+            }
+        }
+        best
+    }
+
+    /// Refuses a time step above `run.stability_fraction` of the critical one.
+    pub fn check_time_step(&self, speed: f64) -> Result<()> {
+        let dt = self.params.run.time_step_s;
+        let safety = self.params.run.stability_fraction;
+        if let Some(c) = self.critical_step(speed)
+            && dt > safety * c.dt
+        {
+            return Err(Error::UnstableTimeStep {
+                dt,
+                critical: c.dt,
+                safety,
+                allowed: safety * c.dt,
+                limited_by: c.limited_by.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    /// One time step (velocity Verlet, MODEL.md section 3):
+    ///
+    /// 1. [`Self::integrate_first_half`]: half kick with the current forces, drift, rotate;
+    /// 2. [`Self::update_neighbors`]: rebuild the Verlet list if a particle moved half the skin;
+    /// 3. [`Self::compute_bonds`]: beam law of every intact bond into the bond buffer, breaking
+    ///    the bonds that meet the elliptic rule (they exert no force from this step on);
+    /// 4. [`Self::compute_contacts`]: Hertz law of every candidate pair into the contact buffer;
+    /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds, contacts and plate, second half kick;
+    /// 6. [`Self::record_breaks`]: break events, energy ledger, compaction of broken bonds.
+    pub fn step(&mut self) {
+        let dt = self.params.run.time_step_s;
+        self.integrate_first_half();
+        self.update_neighbors();
+        self.compute_forces(true);
+        self.ledger.damping_loss += self.dissipation * dt;
+        self.time += dt;
+        self.steps += 1;
+        if self.first_contact.is_none() && self.ledger.plate_contacts > 0 {
+            self.first_contact = Some(self.time);
+        }
+        self.record_breaks();
+    }
+
+    fn compute_forces(&mut self, kick: bool) {
+        let (bond_energy, fracture) = self.compute_bonds();
+        let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
+        let (plate_energy, plate_diss, plate_force, n_plate) = self.gather_and_kick(kick);
+        self.ledger.bond_energy = bond_energy;
+        self.ledger.fracture_loss += fracture;
+        self.ledger.contact_energy = contact_energy + plate_energy;
+        self.ledger.plate_force = plate_force;
+        self.ledger.plate_contacts = n_plate;
+        self.ledger.particle_contacts = n_contacts;
+        self.dissipation = contact_diss + plate_diss;
+    }
+
+    /// Stage 1: half kick, drift, rotate; refreshes the rotation matrices.
+    fn integrate_first_half(&mut self) {
+        let dt = self.params.run.time_step_s;
+        let p = &mut self.particles;
+        p.x.par_iter_mut()
+            .zip(p.q.par_iter_mut())
+            .zip(p.v.par_iter_mut())
+            .zip(p.w.par_iter_mut())
+            .zip(p.rot.par_iter_mut())
+            .zip(p.f.par_iter().zip(p.t.par_iter()))
+            .zip(p.inv_mass.par_iter().zip(p.inv_inertia.par_iter()))
+            .with_min_len(CHUNK)
+            .for_each(|((((((x, q), v), w), rot), (f, t)), (im, ii))| {
+                half_kick(v, w, *f, *t, *im, *ii, 0.5 * dt);
+                drift_rotate(x, q, *v, *w, dt);
+                *rot = DMat3::from_quat(*q);
+            });
+    }
+
+    /// Stage 2: rebuild the contact candidates when stale.
+    fn update_neighbors(&mut self) {
+        if self.contacts.is_stale(&self.particles.x) {
+            self.rebuild_neighbors();
+        }
+    }
+
+    fn rebuild_neighbors(&mut self) {
+        let exclude_bonded = !self.params.interaction.bonded_contacts;
+        let (bonds, inc) = (&self.bonds, &self.bond_incidence);
+        self.contacts = VerletList::build(
+            &self.particles.x,
+            &self.particles.radius,
+            self.skin,
+            |i, j| {
+                exclude_bonded
+                    && inc.pairs_of(i).any(|b| {
+                        !bonds.broken[b] && (bonds.i[b] as usize == j || bonds.j[b] as usize == j)
+                    })
+            },
+        );
+        self.contact_buffer
+            .resize(self.contacts.len(), PairForce::default());
+    }
+
+    /// Stage 3: beam law of every intact bond. Returns (stored energy, energy of bonds broken now).
+    fn compute_bonds(&mut self) -> (f64, f64) {
+        let (x, rot) = (&self.particles.x, &self.particles.rot);
+        let bonds = &self.bonds;
+        let tension_only = self.params.beams.tension_only;
+        let parts: Vec<(f64, f64, Vec<(u32, BreakMode)>)> = self
+            .bond_buffer
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, out)| {
+                let (mut stored, mut released, mut broke) = (0.0, 0.0, Vec::new());
+                for (k, slot) in out.iter_mut().enumerate() {
+                    let b = c * CHUNK + k;
+                    if bonds.broken[b] {
+                        continue;
+                    }
+                    let g = bonds.geometry(b, x, rot);
+                    let r = beam_bond(&g, bonds.rest_length[b], &bonds.stiffness[b]);
+                    let (ta, tb) = breaking_terms(
+                        &r,
+                        bonds.strain_threshold[b],
+                        bonds.bending_threshold[b],
+                        tension_only,
+                    );
+                    if ta + tb >= 1.0 {
+                        *slot = PairForce::default();
+                        released += r.energy;
+                        let mode = if ta >= tb {
+                            BreakMode::Axial
+                        } else {
+                            BreakMode::Bending
+                        };
+                        broke.push((b as u32, mode));
+                    } else {
+                        *slot = PairForce {
+                            force_j: r.force_j,
+                            torque_i: r.torque_i,
+                            torque_j: r.torque_j,
+                        };
+                        stored += r.energy;
+                    }
+                }
+                (stored, released, broke)
+            })
+            .collect();
+        let (mut stored, mut released) = (0.0, 0.0);
+        for (s, r, broke) in parts {
+            stored += s;
+            released += r;
+            for (b, mode) in broke {
+                self.bonds.broken[b as usize] = true;
+                self.new_breaks.push((b, mode));
+            }
+        }
+        (stored, released)
+    }
+
+    /// Stage 4: Hertz law of every candidate pair. Returns (energy, dissipated power, contacts).
+    fn compute_contacts(&mut self) -> (f64, f64, usize) {
+        let p = &self.particles;
+        let list = &self.contacts;
+        let coeff = &self.particle_coeff;
+        let parts: Vec<(f64, f64, usize)> = self
+            .contact_buffer
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, out)| {
+                let (mut energy, mut power, mut count) = (0.0, 0.0, 0);
+                for (k, slot) in out.iter_mut().enumerate() {
+                    let pair = c * CHUNK + k;
+                    let (i, j) = (list.first[pair] as usize, list.second[pair] as usize);
+                    let body = |a: usize| Body {
+                        x: p.x[a],
+                        v: p.v[a],
+                        w: p.w[a],
+                        r: p.radius[a],
+                    };
+                    *slot = match hertz_contact(&body(i), &body(j), coeff) {
+                        Some(r) => {
+                            energy += r.energy;
+                            power += r.dissipation;
+                            count += 1;
+                            PairForce {
+                                force_j: r.force_j,
+                                torque_i: r.torque_i,
+                                torque_j: r.torque_j,
+                            }
+                        }
+                        None => PairForce::default(),
+                    };
+                }
+                (energy, power, count)
+            })
+            .collect();
+        parts
+            .into_iter()
+            .fold((0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+    }
+
+    /// Stage 5: total force and torque per particle (bonds, contacts, plate), then the second
+    /// half kick when `kick`. Returns (plate energy, plate dissipation, plate force, contacts).
+    fn gather_and_kick(&mut self, kick: bool) -> (f64, f64, f64, usize) {
+        let half_dt = 0.5 * self.params.run.time_step_s;
+        let p = &mut self.particles;
+        let (x, radius, inv_mass, inv_inertia) = (&p.x, &p.radius, &p.inv_mass, &p.inv_inertia);
+        let (bond_inc, bond_buf) = (&self.bond_incidence, &self.bond_buffer);
+        let (contact_inc, contact_buf) = (&self.contacts.incidence, &self.contact_buffer);
+        let plate = &self.plate_coeff;
+        let parts: Vec<(f64, f64, f64, usize)> = p
+            .v
+            .par_chunks_mut(CHUNK)
+            .zip(p.w.par_chunks_mut(CHUNK))
+            .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
+            .enumerate()
+            .map(|(c, ((v, w), (f, t)))| {
+                let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
+                for k in 0..v.len() {
+                    let a = c * CHUNK + k;
+                    let (fb, tb) = bond_inc.gather(a, bond_buf);
+                    let (fc, tc) = contact_inc.gather(a, contact_buf);
+                    let (mut fa, mut ta) = (fb + fc, tb + tc);
+                    let body = Body {
+                        x: x[a],
+                        v: v[k],
+                        w: w[k],
+                        r: radius[a],
+                    };
+                    if let Some(r) = plate_contact(&body, plate) {
+                        fa += r.force_j;
+                        ta += r.torque_j;
+                        energy += r.energy;
+                        power += r.dissipation;
+                        force += r.normal_force;
+                        count += 1;
+                    }
+                    f[k] = fa;
+                    t[k] = ta;
+                    if kick {
+                        half_kick(
+                            &mut v[k],
+                            &mut w[k],
+                            fa,
+                            ta,
+                            inv_mass[a],
+                            inv_inertia[a],
+                            half_dt,
+                        );
+                    }
+                }
+                (energy, power, force, count)
+            })
+            .collect();
+        parts.into_iter().fold((0.0, 0.0, 0.0, 0), |a, b| {
+            (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3)
+        })
+    }
+
+    /// Stage 6: events for the bonds broken this step; compaction once enough have broken.
+    fn record_breaks(&mut self) {
+        if self.new_breaks.is_empty() {
+            return;
+        }
+        let (b, x) = (&self.bonds, &self.particles.x);
+        for &(k, mode) in &self.new_breaks {
+            let k = k as usize;
+            let (xi, xj) = (x[b.i[k] as usize], x[b.j[k] as usize]);
+            self.breaks.push(BreakEvent {
+                time: self.time,
+                bond: b.id[k],
+                midpoint: 0.5 * (xi + xj),
+                direction: (xj - xi).normalize_or_zero(),
+                label: b.label[k],
+                mode,
+            });
+        }
+        self.broken_slots += self.new_breaks.len();
+        self.new_breaks.clear();
+        if self.broken_slots as f64 > COMPACT_FRACTION * self.bonds.len() as f64 {
+            self.bonds.compact();
+            self.broken_slots = 0;
+            self.bond_incidence =
+                Incidence::build(self.particles.len(), &self.bonds.i, &self.bonds.j);
+            self.bond_buffer.truncate(self.bonds.len());
+        }
+    }
+
+    /// Time of the last break, if any bond has broken.
+    pub fn last_break(&self) -> Option<f64> {
+        self.breaks.last().map(|e| e.time)
+    }
+
+    /// Number of bonds broken so far.
+    pub fn broken_bonds(&self) -> usize {
+        self.breaks.len()
+    }
+
+    /// Intact bonds as (i, j) particle pairs.
+    pub fn intact_bonds(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
+        let b = &self.bonds;
+        (0..b.len())
+            .filter(|&k| !b.broken[k])
+            .map(|k| (b.i[k], b.j[k]))
+    }
+
+    /// Observables of the current state (deterministic sums).
+    pub fn thermo(&self) -> Thermo {
+        let p = &self.particles;
+        let parts: Vec<[f64; 8]> = (0..p.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut acc = [0.0; 8];
+                for a in c * CHUNK..((c + 1) * CHUNK).min(p.len()) {
+                    let (m, v, w) = (p.mass[a], p.v[a], p.w[a]);
+                    let inertia = p.inertia(a);
+                    acc[0] += 0.5 * m * v.length_squared();
+                    acc[1] += 0.5 * inertia * w.length_squared();
+                    let mom = m * v;
+                    let ang = p.x[a].cross(mom) + inertia * w;
+                    acc[2] += mom.x;
+                    acc[3] += mom.y;
+                    acc[4] += mom.z;
+                    acc[5] += ang.x;
+                    acc[6] += ang.y;
+                    acc[7] += ang.z;
+                }
+                acc
+            })
+            .collect();
+        let mut s = [0.0; 8];
+        for part in parts {
+            for (a, b) in s.iter_mut().zip(part) {
+                *a += b;
+            }
+        }
+        let l = &self.ledger;
+        Thermo {
+            time: self.time,
+            kinetic: s[0],
+            rotational: s[1],
+            ledger: *l,
+            total: s[0]
+                + s[1]
+                + l.bond_energy
+                + l.contact_energy
+                + l.damping_loss
+                + l.fracture_loss,
+            broken_bonds: self.breaks.len(),
+            momentum: DVec3::new(s[2], s[3], s[4]),
+            angular_momentum: DVec3::new(s[5], s[6], s[7]),
+        }
+    }
+}

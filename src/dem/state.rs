@@ -1,0 +1,178 @@
+//! Simulation state as struct-of-arrays indexed by dense particle and bond ids.
+
+use glam::{DMat3, DQuat, DVec3};
+
+use super::beam::{BeamGeometry, BeamStiffness};
+use crate::sample::{BondLabel, Sample, sphere_mass};
+
+/// Particle state. Orientations start at the identity, so body and world frames coincide at t = 0.
+#[derive(Debug, Clone, Default)]
+pub struct Particles {
+    /// Centres, m.
+    pub x: Vec<DVec3>,
+    /// Velocities, m/s.
+    pub v: Vec<DVec3>,
+    /// Angular velocities, rad/s.
+    pub w: Vec<DVec3>,
+    /// Orientations (body to world).
+    pub q: Vec<DQuat>,
+    /// Rotation matrices of `q`, refreshed once per step for the bond loop.
+    pub rot: Vec<DMat3>,
+    /// Total force of the current step, N.
+    pub f: Vec<DVec3>,
+    /// Total torque of the current step, N m.
+    pub t: Vec<DVec3>,
+    /// Radii, m.
+    pub radius: Vec<f64>,
+    /// Masses, kg.
+    pub mass: Vec<f64>,
+    /// 1 / mass, 1/kg.
+    pub inv_mass: Vec<f64>,
+    /// 1 / moment of inertia (solid sphere, I = 2/5 m r^2), 1/(kg m^2).
+    pub inv_inertia: Vec<f64>,
+}
+
+impl Particles {
+    /// Particles of a sample at rest, with uniform density `rho` (kg/m^3).
+    pub fn from_sample(sample: &Sample, rho: f64) -> Self {
+        let n = sample.len();
+        let mass: Vec<f64> = sample.radius.iter().map(|&r| sphere_mass(r, rho)).collect();
+        Self {
+            x: sample.position.clone(),
+            v: vec![DVec3::ZERO; n],
+            w: vec![DVec3::ZERO; n],
+            q: vec![DQuat::IDENTITY; n],
+            rot: vec![DMat3::IDENTITY; n],
+            f: vec![DVec3::ZERO; n],
+            t: vec![DVec3::ZERO; n],
+            radius: sample.radius.clone(),
+            inv_mass: mass.iter().map(|m| 1.0 / m).collect(),
+            inv_inertia: mass
+                .iter()
+                .zip(&sample.radius)
+                .map(|(m, r)| 1.0 / (0.4 * m * r * r))
+                .collect(),
+            mass,
+        }
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Moment of inertia of particle `p`, kg m^2.
+    pub fn inertia(&self, p: usize) -> f64 {
+        1.0 / self.inv_inertia[p]
+    }
+}
+
+/// Intact bonds, compacted from time to time; `id` maps a slot to the sample's bond index.
+///
+/// Each bond stores its reference frame (x axis `axis`, y axis `normal`) once: all particles
+/// start at the identity orientation, so the frame is the same in both ends' body frames.
+#[derive(Debug, Clone, Default)]
+pub struct Bonds {
+    /// First particle (i < j).
+    pub i: Vec<u32>,
+    /// Second particle.
+    pub j: Vec<u32>,
+    /// Index of the bond in the sample.
+    pub id: Vec<u32>,
+    /// Rest length L0, m.
+    pub rest_length: Vec<f64>,
+    /// Stiffness coefficients.
+    pub stiffness: Vec<BeamStiffness>,
+    /// Bond x axis in the body frames, unit.
+    pub axis: Vec<DVec3>,
+    /// Bond y axis in the body frames, unit.
+    pub normal: Vec<DVec3>,
+    /// Strain threshold eps_th.
+    pub strain_threshold: Vec<f64>,
+    /// Bending threshold theta_th, rad.
+    pub bending_threshold: Vec<f64>,
+    /// Label.
+    pub label: Vec<BondLabel>,
+    /// Broken flag, set during a step; broken slots are compacted out between steps.
+    pub broken: Vec<bool>,
+}
+
+impl Bonds {
+    /// Number of slots (intact bonds plus broken ones not yet compacted).
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+
+    /// True when there are no slots.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+
+    /// Appends a bond at the current positions: its frame is the current chord direction.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        i: u32,
+        j: u32,
+        id: u32,
+        chord: DVec3,
+        rest_length: f64,
+        stiffness: BeamStiffness,
+        thresholds: (f64, f64),
+        label: BondLabel,
+    ) {
+        let axis = chord.normalize();
+        self.i.push(i);
+        self.j.push(j);
+        self.id.push(id);
+        self.rest_length.push(rest_length);
+        self.stiffness.push(stiffness);
+        self.axis.push(axis);
+        self.normal.push(axis.any_orthonormal_vector());
+        self.strain_threshold.push(thresholds.0);
+        self.bending_threshold.push(thresholds.1);
+        self.label.push(label);
+        self.broken.push(false);
+    }
+
+    /// The bond's current geometry from particle positions and rotation matrices.
+    #[inline]
+    pub fn geometry(&self, b: usize, x: &[DVec3], rot: &[DMat3]) -> BeamGeometry {
+        let (i, j) = (self.i[b] as usize, self.j[b] as usize);
+        BeamGeometry {
+            chord: x[j] - x[i],
+            e_i: rot[i] * self.axis[b],
+            y_i: rot[i] * self.normal[b],
+            e_j: rot[j] * self.axis[b],
+            y_j: rot[j] * self.normal[b],
+        }
+    }
+
+    /// Removes broken slots, keeping the order of the rest. Returns how many were removed.
+    pub fn compact(&mut self) -> usize {
+        let keep: Vec<bool> = self.broken.iter().map(|b| !b).collect();
+        let before = self.len();
+        retain(&mut self.i, &keep);
+        retain(&mut self.j, &keep);
+        retain(&mut self.id, &keep);
+        retain(&mut self.rest_length, &keep);
+        retain(&mut self.stiffness, &keep);
+        retain(&mut self.axis, &keep);
+        retain(&mut self.normal, &keep);
+        retain(&mut self.strain_threshold, &keep);
+        retain(&mut self.bending_threshold, &keep);
+        retain(&mut self.label, &keep);
+        retain(&mut self.broken, &keep);
+        before - self.len()
+    }
+}
+
+fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    v.retain(|_| *k.next().unwrap());
+}

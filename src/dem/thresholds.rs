@@ -1,0 +1,102 @@
+//! Quenched disorder: per-bond breaking thresholds drawn from Weibull distributions
+//! (MODEL.md section 1, "Quenched disorder").
+//!
+//! eps_th and theta_th are independent Weibull variates with shape m and scale equal to the
+//! table value, P(X <= x) = 1 - exp(-(x / scale)^m); the mean is scale * Gamma(1 + 1/m).
+//! Draws come from one Xoshiro256++ stream seeded by the realization seed, in bond order
+//! (strain then bending for each bond), so a seed fixes a realization completely.
+
+use rand::SeedableRng;
+use rand_distr::{Distribution, Weibull};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+use crate::{Error, Result};
+
+/// Weibull scales (the table values) and shape of the two thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThresholdLaw {
+    /// Scale of eps_th.
+    pub strain_scale: f64,
+    /// Scale of theta_th, rad.
+    pub bending_scale: f64,
+    /// Shape m.
+    pub shape: f64,
+}
+
+/// Draws `(eps_th, theta_th)` for `n` bonds from the realization `seed`.
+pub fn draw_thresholds(law: &ThresholdLaw, n: usize, seed: u64) -> Result<Vec<(f64, f64)>> {
+    let strain = Weibull::new(law.strain_scale, law.shape)
+        .map_err(|e| Error::param("beams.strain_threshold", law.strain_scale, &e.to_string()))?;
+    let bending = Weibull::new(law.bending_scale, law.shape).map_err(|e| {
+        Error::param("beams.bending_threshold_deg", law.bending_scale, &e.to_string())
+    })?;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    Ok((0..n)
+        .map(|_| (strain.sample(&mut rng), bending.sample(&mut rng)))
+        .collect())
+}
+
+/// Gamma function for x > 0 (Lanczos approximation, g = 7, relative error ~1e-15).
+pub fn gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        std::f64::consts::PI / ((std::f64::consts::PI * x).sin() * gamma(1.0 - x))
+    } else {
+        let x = x - 1.0;
+        let t = x + 7.5;
+        let a = G[1..]
+            .iter()
+            .enumerate()
+            .fold(G[0], |a, (k, g)| a + g / (x + k as f64 + 1.0));
+        (2.0 * std::f64::consts::PI).sqrt() * t.powf(x + 0.5) * (-t).exp() * a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gamma_known_values() {
+        assert!((gamma(1.0) - 1.0).abs() < 1e-13);
+        assert!((gamma(5.0) - 24.0).abs() < 1e-11);
+        assert!((gamma(0.5) - std::f64::consts::PI.sqrt()).abs() < 1e-13);
+    }
+
+    #[test]
+    fn weibull_moments_match_analytic() {
+        // 1e5 draws: the standard error of the mean is sd/sqrt(n) ~ 0.04% of the mean for m = 10,
+        // so 1% is a > 20-sigma bound on both moments.
+        let law = ThresholdLaw { strain_scale: 0.02, bending_scale: 3.5f64.to_radians(), shape: 10.0 };
+        let n = 100_000;
+        let draws = draw_thresholds(&law, n, 7).unwrap();
+        let m = law.shape;
+        let (g1, g2) = (gamma(1.0 + 1.0 / m), gamma(1.0 + 2.0 / m));
+        for (k, scale) in [(0, law.strain_scale), (1, law.bending_scale)] {
+            let xs: Vec<f64> = draws.iter().map(|d| if k == 0 { d.0 } else { d.1 }).collect();
+            let mean = xs.iter().sum::<f64>() / n as f64;
+            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+            let mean_th = scale * g1;
+            let var_th = scale * scale * (g2 - g1 * g1);
+            assert!((mean / mean_th - 1.0).abs() < 0.01, "mean {mean} vs {mean_th}");
+            assert!((var / var_th - 1.0).abs() < 0.01, "var {var} vs {var_th}");
+        }
+    }
+
+    #[test]
+    fn same_seed_same_draws_other_seed_differs() {
+        let law = ThresholdLaw { strain_scale: 0.02, bending_scale: 0.06, shape: 10.0 };
+        assert_eq!(draw_thresholds(&law, 100, 3).unwrap(), draw_thresholds(&law, 100, 3).unwrap());
+        assert_ne!(draw_thresholds(&law, 100, 3).unwrap(), draw_thresholds(&law, 100, 4).unwrap());
+    }
+}

@@ -1,0 +1,95 @@
+//! The library's error type: every variant names the offending value and what would be accepted.
+
+use std::path::PathBuf;
+
+/// Errors raised by the library. The CLI adds context with `anyhow` at its edge.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A parameter is outside its physically meaningful range.
+    #[error("parameter `{key}` = {value} is invalid: expected {expected}")]
+    InvalidParameter {
+        /// Dotted key, e.g. `beams.weibull_shape`.
+        key: String,
+        /// The value given, as text.
+        value: String,
+        /// The accepted range, in words.
+        expected: String,
+    },
+    /// A parameter file could not be parsed (syntax error or unknown key).
+    #[error("parameter file {path}: {message}")]
+    ParamFile {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said (it names unknown keys and their accepted alternatives).
+        message: String,
+    },
+    /// A sample file is malformed.
+    #[error("{path}:{line}: {reason}")]
+    SampleFile {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number in the file (1 is the header); 0 when the problem is not on one line.
+        line: usize,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The time step exceeds the stability limit.
+    #[error(
+        "time step {dt:e} s is unstable: the critical step estimated from the {limited_by} is {critical:e} s, and at most {safety} of it ({allowed:e} s) is accepted; lower run.time_step_s"
+    )]
+    UnstableTimeStep {
+        /// The requested step.
+        dt: f64,
+        /// The estimated critical step.
+        critical: f64,
+        /// Safety fraction applied.
+        safety: f64,
+        /// The largest accepted step.
+        allowed: f64,
+        /// Which interaction sets the limit.
+        limited_by: String,
+    },
+    /// The simulation left the domain of validity (non-finite state).
+    #[error("simulation diverged at step {step} (t = {time:e} s): {what}")]
+    Diverged {
+        /// Step index.
+        step: u64,
+        /// Simulated time.
+        time: f64,
+        /// What went non-finite.
+        what: String,
+    },
+    /// An input outside parameters and files is invalid (CLI option, orientation string, ...).
+    #[error("{0}")]
+    InvalidInput(String),
+    /// An I/O error with the path involved.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+}
+
+/// Result alias for the library.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl Error {
+    /// Shorthand for an invalid parameter.
+    pub fn param(key: &str, value: impl ToString, expected: &str) -> Self {
+        Error::InvalidParameter {
+            key: key.to_string(),
+            value: value.to_string(),
+            expected: expected.to_string(),
+        }
+    }
+
+    /// Shorthand for an I/O error on a path.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,187 @@
+//! One impact: a sample fired at the plate, run until fragmentation ends (MODEL.md section 3).
+//!
+//! The sample is turned about its centroid by the requested orientation, centred on the z axis
+//! and placed a small gap above the plate z = 0; every particle gets velocity -v z_hat with
+//! K = (1/2) M v^2. After the first plate contact the run ends once no bond has broken for
+//! `run.quiet_time_s` (the 2008 paper's 50 us rule), or at `run.max_time_s`.
+
+use glam::{DQuat, DVec3};
+
+use crate::analysis::{Fragment, FragmentStats, find_fragments};
+use crate::dem::{Simulation, Thermo};
+use crate::params::Params;
+use crate::sample::Sample;
+use crate::{Error, Result};
+
+/// How fast the sample is fired.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ImpactSpeed {
+    /// Collision energy K = (1/2) M v^2, J.
+    Energy(f64),
+    /// Impact velocity v, m/s.
+    Velocity(f64),
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EndReason {
+    /// No bond broke for the quiet time after first contact.
+    Quiet,
+    /// The maximum simulated time was reached.
+    MaxTime,
+}
+
+impl EndReason {
+    /// Name used in `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            EndReason::Quiet => "quiet",
+            EndReason::MaxTime => "max_time",
+        }
+    }
+}
+
+/// A prepared impact: the simulation at t = 0 and the collision's numbers.
+pub struct Impact {
+    /// The simulation, sample in flight towards the plate.
+    pub sim: Simulation,
+    /// Sample mass M, kg.
+    pub mass: f64,
+    /// Impact speed v, m/s.
+    pub velocity: f64,
+    /// Collision energy K, J.
+    pub energy: f64,
+    /// Realization seed.
+    pub seed: u64,
+}
+
+/// The result of a finished impact.
+pub struct ImpactOutcome {
+    /// Why it ended.
+    pub end_reason: EndReason,
+    /// Fragments, largest first.
+    pub fragments: Vec<Fragment>,
+    /// Their statistics.
+    pub stats: FragmentStats,
+    /// Observables at the end.
+    pub final_thermo: Thermo,
+    /// Observables at t = 0.
+    pub initial_thermo: Thermo,
+}
+
+/// Gap between the lowest particle surface and the plate at t = 0, in units of the smallest
+/// radius: small, so little time is spent in flight.
+const START_GAP: f64 = 1e-3;
+
+impl Impact {
+    /// Turns, places and launches `sample`; checks the time step against bonds and contacts.
+    pub fn prepare(
+        sample: &Sample,
+        params: &Params,
+        speed: ImpactSpeed,
+        orientation: DQuat,
+        seed: u64,
+    ) -> Result<Self> {
+        params.validate()?;
+        let mut s = sample.clone();
+        s.rotate_about_centroid(orientation);
+        let c = s.centroid();
+        let bottom = s
+            .position
+            .iter()
+            .zip(&s.radius)
+            .map(|(p, r)| p.z - r)
+            .fold(f64::INFINITY, f64::min);
+        let r_min = s.radius.iter().copied().fold(f64::INFINITY, f64::min);
+        let shift = DVec3::new(-c.x, -c.y, START_GAP * r_min - bottom);
+        for p in &mut s.position {
+            *p += shift;
+        }
+        let mass = s.mass(params.elements.density_kg_m3);
+        let (velocity, energy) = match speed {
+            ImpactSpeed::Energy(k) => {
+                if !(k.is_finite() && k > 0.0) {
+                    return Err(Error::InvalidInput(format!(
+                        "collision energy {k} J is invalid: expected a finite number > 0"
+                    )));
+                }
+                ((2.0 * k / mass).sqrt(), k)
+            }
+            ImpactSpeed::Velocity(v) => {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(Error::InvalidInput(format!(
+                        "impact velocity {v} m/s is invalid: expected a finite number > 0 \
+                         (the speed towards the plate)"
+                    )));
+                }
+                (v, 0.5 * mass * v * v)
+            }
+        };
+        let mut sim = Simulation::new(&s, params, seed)?;
+        sim.particles.v.fill(-velocity * DVec3::Z);
+        sim.check_time_step(velocity)?;
+        Ok(Self {
+            sim,
+            mass,
+            velocity,
+            energy,
+            seed,
+        })
+    }
+
+    /// Runs to the end, calling `observe` at t = 0, every `thermo_every` steps and at the end.
+    pub fn run(
+        &mut self,
+        thermo_every: u64,
+        mut observe: impl FnMut(&Simulation, &Thermo) -> Result<()>,
+    ) -> Result<ImpactOutcome> {
+        let thermo_every = thermo_every.max(1);
+        let quiet = self.sim.params.run.quiet_time_s;
+        let max_time = self.sim.params.run.max_time_s;
+        let dt = self.sim.params.run.time_step_s;
+        let initial = self.sim.thermo();
+        observe(&self.sim, &initial)?;
+        let end_reason = loop {
+            if let Some(t0) = self.sim.first_contact {
+                let last = self.sim.last_break().map_or(t0, |b| b.max(t0));
+                if self.sim.time - last >= quiet - 0.5 * dt {
+                    break EndReason::Quiet;
+                }
+            }
+            if self.sim.time >= max_time - 0.5 * dt {
+                break EndReason::MaxTime;
+            }
+            self.sim.step();
+            if self.sim.steps % thermo_every == 0 {
+                let th = self.thermo_checked()?;
+                observe(&self.sim, &th)?;
+            }
+        };
+        let final_thermo = self.thermo_checked()?;
+        if self.sim.steps % thermo_every != 0 {
+            observe(&self.sim, &final_thermo)?;
+        }
+        let p = &self.sim.particles;
+        let fragments = find_fragments(&p.mass, &p.x, &p.v, self.sim.intact_bonds());
+        let stats = FragmentStats::from_fractions(fragments.iter().map(|f| f.mass_fraction));
+        Ok(ImpactOutcome {
+            end_reason,
+            fragments,
+            stats,
+            final_thermo,
+            initial_thermo: initial,
+        })
+    }
+
+    fn thermo_checked(&self) -> Result<Thermo> {
+        let th = self.sim.thermo();
+        if !th.total.is_finite() || !th.momentum.is_finite() {
+            return Err(Error::Diverged {
+                step: self.sim.steps,
+                time: self.sim.time,
+                what: "the total energy or momentum is not finite; lower run.time_step_s".into(),
+            });
+        }
+        Ok(th)
+    }
+}

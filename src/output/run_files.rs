@@ -1,0 +1,204 @@
+//! Writers of the per-run result files (all SI units; CSV with a header row).
+//!
+//! - `summary.json`: one object, see [`Summary`].
+//! - `thermo.csv`: `time_s, kinetic_j, rotational_j, bond_energy_j, contact_energy_j,
+//!   damping_loss_j, fracture_loss_j, energy_total_j, plate_force_n, broken_bonds, momentum_x,
+//!   momentum_y, momentum_z, angular_momentum_x, angular_momentum_y, angular_momentum_z`;
+//!   rows are flushed as they are written, so an interrupted run keeps what it computed.
+//! - `fragments.csv`: `id, n_particles, mass_kg, mass_fraction, com_x, com_y, com_z, v_x, v_y,
+//!   v_z`, largest fragment first (id 0).
+//! - `broken_bonds.csv`: `time_s, x, y, z, nx, ny, nz, label, mode, bond`: bond midpoint and unit
+//!   chord direction at the break, its label, the dominant term of the rule (`axial` or
+//!   `bending`) and the bond's row in the sample's bonds.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::analysis::Fragment;
+use crate::dem::{BreakEvent, Thermo};
+use crate::params::Params;
+use crate::{Error, Result};
+
+/// Everything `summary.json` holds.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    /// Where the sample came from (a folder, or a generator and its arguments).
+    pub sample: String,
+    /// Particles.
+    pub n_particles: usize,
+    /// Bonds at the start.
+    pub n_bonds: usize,
+    /// Sample mass M, kg.
+    pub mass_kg: f64,
+    /// Collision energy K, J.
+    pub energy_j: f64,
+    /// Impact speed v, m/s.
+    pub velocity_m_s: f64,
+    /// Orientation applied before impact, "rx,ry,rz" degrees about fixed axes.
+    pub orientation_deg: String,
+    /// Realization seed (Weibull thresholds).
+    pub seed: u64,
+    /// Bonds broken.
+    pub broken_bonds: usize,
+    /// Fraction of bonds broken.
+    pub broken_fraction: f64,
+    /// Fragments (lone particles included).
+    pub n_fragments: usize,
+    /// m_1st / M.
+    pub largest_fragment_mass_fraction: f64,
+    /// m_2 / m_1 of the fragments other than the largest.
+    pub m21: f64,
+    /// Time step, s.
+    pub time_step_s: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time, s.
+    pub simulated_time_s: f64,
+    /// First plate contact, s (null if none).
+    pub first_contact_s: Option<f64>,
+    /// Last bond break, s (null if none).
+    pub last_break_s: Option<f64>,
+    /// Wall-clock time of the run, s.
+    pub wall_time_s: f64,
+    /// `quiet` or `max_time`.
+    pub end_reason: String,
+    /// |E_total(end) - E_total(0)| / E_total(0): how well the energy balance closed.
+    pub energy_balance_error: f64,
+    /// Energy dissipated by damping and friction, J.
+    pub damping_loss_j: f64,
+    /// Elastic energy released by broken bonds, J.
+    pub fracture_loss_j: f64,
+    /// shatter version.
+    pub version: String,
+}
+
+fn create(path: &Path) -> Result<BufWriter<File>> {
+    File::create(path)
+        .map(BufWriter::new)
+        .map_err(|e| Error::io(path, e))
+}
+
+fn csv_err(path: &Path, e: csv::Error) -> Error {
+    Error::io(path, std::io::Error::other(e))
+}
+
+/// Writes `summary.json` into `dir`.
+pub fn write_summary(dir: &Path, s: &Summary) -> Result<()> {
+    let path = dir.join("summary.json");
+    let mut w = create(&path)?;
+    serde_json::to_writer_pretty(&mut w, s).map_err(|e| Error::io(&path, e.into()))?;
+    writeln!(w).and_then(|_| w.flush()).map_err(|e| Error::io(&path, e))
+}
+
+/// Writes the resolved parameters as `params.toml` into `dir`.
+pub fn write_params(dir: &Path, p: &Params) -> Result<()> {
+    let path = dir.join("params.toml");
+    let text = format!(
+        "# Resolved parameters of this run (SI units); `shatter impact --params` reads this file.\n{}",
+        p.to_toml_string()
+    );
+    std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+}
+
+/// Streams `thermo.csv`, one flushed row per call.
+pub struct ThermoWriter {
+    path: PathBuf,
+    w: csv::Writer<File>,
+}
+
+impl ThermoWriter {
+    /// Creates `thermo.csv` in `dir` and writes its header.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let path = dir.join("thermo.csv");
+        let f = File::create(&path).map_err(|e| Error::io(&path, e))?;
+        let mut w = csv::Writer::from_writer(f);
+        w.write_record([
+            "time_s",
+            "kinetic_j",
+            "rotational_j",
+            "bond_energy_j",
+            "contact_energy_j",
+            "damping_loss_j",
+            "fracture_loss_j",
+            "energy_total_j",
+            "plate_force_n",
+            "broken_bonds",
+            "momentum_x",
+            "momentum_y",
+            "momentum_z",
+            "angular_momentum_x",
+            "angular_momentum_y",
+            "angular_momentum_z",
+        ])
+        .map_err(|e| csv_err(&path, e))?;
+        Ok(Self { path, w })
+    }
+
+    /// Appends one row and flushes it.
+    pub fn write(&mut self, t: &Thermo) -> Result<()> {
+        let l = &t.ledger;
+        let row = [
+            t.time,
+            t.kinetic,
+            t.rotational,
+            l.bond_energy,
+            l.contact_energy,
+            l.damping_loss,
+            l.fracture_loss,
+            t.total,
+            l.plate_force,
+        ];
+        let mut rec: Vec<String> = row.iter().map(|v| format!("{v:e}")).collect();
+        rec.push(t.broken_bonds.to_string());
+        for v in [t.momentum, t.angular_momentum] {
+            rec.extend(v.to_array().iter().map(|c| format!("{c:e}")));
+        }
+        self.w
+            .write_record(&rec)
+            .map_err(|e| csv_err(&self.path, e))?;
+        self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// Writes `fragments.csv` into `dir`.
+pub fn write_fragments(dir: &Path, fragments: &[Fragment]) -> Result<()> {
+    let path = dir.join("fragments.csv");
+    let mut w = csv::Writer::from_writer(create(&path)?);
+    let header = [
+        "id", "n_particles", "mass_kg", "mass_fraction", "com_x", "com_y", "com_z", "v_x", "v_y",
+        "v_z",
+    ];
+    w.write_record(header).map_err(|e| csv_err(&path, e))?;
+    for (id, f) in fragments.iter().enumerate() {
+        let mut rec = vec![id.to_string(), f.particles.len().to_string()];
+        rec.push(format!("{:e}", f.mass));
+        rec.push(format!("{:e}", f.mass_fraction));
+        for v in [f.com, f.velocity] {
+            rec.extend(v.to_array().iter().map(|c| format!("{c:e}")));
+        }
+        w.write_record(&rec).map_err(|e| csv_err(&path, e))?;
+    }
+    w.flush().map_err(|e| Error::io(&path, e))
+}
+
+/// Writes `broken_bonds.csv` into `dir`.
+pub fn write_breaks(dir: &Path, breaks: &[BreakEvent]) -> Result<()> {
+    let path = dir.join("broken_bonds.csv");
+    let mut w = csv::Writer::from_writer(create(&path)?);
+    w.write_record(["time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond"])
+        .map_err(|e| csv_err(&path, e))?;
+    for b in breaks {
+        let mut rec = vec![format!("{:e}", b.time)];
+        for v in [b.midpoint, b.direction] {
+            rec.extend(v.to_array().iter().map(|c| format!("{c:e}")));
+        }
+        rec.push(b.label.as_str().to_string());
+        rec.push(b.mode.as_str().to_string());
+        rec.push(b.bond.to_string());
+        w.write_record(&rec).map_err(|e| csv_err(&path, e))?;
+    }
+    w.flush().map_err(|e| Error::io(&path, e))
+}

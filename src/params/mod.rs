@@ -1,0 +1,337 @@
+//! Typed simulation parameters. Defaults are the paper's Table I (SI units throughout).
+//!
+//! A TOML file may give any subset of the sections `[elements]`, `[beams]`, `[plate]`,
+//! `[interaction]` and `[run]`; the rest keep their defaults. Unknown keys are rejected by name,
+//! and [`Params::validate`] rejects impossible values, naming the key and the accepted range.
+//! Every run writes the fully resolved set (`params.toml`) next to its results.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// Spherical elements (paper Table I, "Spherical elements").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ElementParams {
+    /// Element diameter d_e used by the generators (lattice spacing), m. Table I: 0.5 mm.
+    pub diameter_m: f64,
+    /// Density rho, kg/m^3. Table I: 3000.
+    pub density_kg_m3: f64,
+    /// Young's modulus E^p of the elements (Hertz contacts), Pa. Table I: 3.0 GPa.
+    pub youngs_modulus_pa: f64,
+    /// Poisson ratio of the elements (not in the paper; MODEL.md: 0.2), dimensionless.
+    pub poisson_ratio: f64,
+}
+
+impl Default for ElementParams {
+    fn default() -> Self {
+        Self {
+            diameter_m: 0.5e-3,
+            density_kg_m3: 3000.0,
+            youngs_modulus_pa: 3.0e9,
+            poisson_ratio: 0.2,
+        }
+    }
+}
+
+/// Beam-truss bonds (paper Table I, "Beams"; MODEL.md section 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BeamParams {
+    /// Young's modulus E^b of the beams, Pa. Table I: 6.0 GPa.
+    pub youngs_modulus_pa: f64,
+    /// Shear modulus G^b of the beams, Pa. Not in the paper; the 2008 paper used G^b = E^b.
+    pub shear_modulus_pa: f64,
+    /// Cross-section diameter d_b, m. Table I: 0.5 mm.
+    pub diameter_m: f64,
+    /// Weibull scale of the strain threshold eps_th, dimensionless. Table I: 0.02.
+    pub strain_threshold: f64,
+    /// Weibull scale of the bending threshold theta_th, degrees. Table I: 3.5.
+    pub bending_threshold_deg: f64,
+    /// Weibull shape m of both thresholds, dimensionless. Table I: 10.
+    pub weibull_shape: f64,
+    /// When true only tension (eps > 0) enters the breaking rule; the paper squares eps, so
+    /// compression counts too (false, the default).
+    pub tension_only: bool,
+}
+
+impl Default for BeamParams {
+    fn default() -> Self {
+        Self {
+            youngs_modulus_pa: 6.0e9,
+            shear_modulus_pa: 6.0e9,
+            diameter_m: 0.5e-3,
+            strain_threshold: 0.02,
+            bending_threshold_deg: 3.5,
+            weibull_shape: 10.0,
+            tension_only: false,
+        }
+    }
+}
+
+/// The hard plate (paper Table I, "Hard plate").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlateParams {
+    /// Young's modulus E^w of the plate, Pa. Table I: 1000 GPa.
+    pub youngs_modulus_pa: f64,
+    /// Poisson ratio of the plate (not in the paper; MODEL.md: 0.2), dimensionless.
+    pub poisson_ratio: f64,
+}
+
+impl Default for PlateParams {
+    fn default() -> Self {
+        Self {
+            youngs_modulus_pa: 1.0e12,
+            poisson_ratio: 0.2,
+        }
+    }
+}
+
+/// Contact interaction (paper Table I, "Interaction"; MODEL.md section 2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InteractionParams {
+    /// Coulomb friction coefficient mu, dimensionless. Table I: 1.
+    pub friction: f64,
+    /// Normal damping coefficient gamma_n, kg/s. Table I: 1e-4.
+    pub gamma_n: f64,
+    /// Tangential (viscous friction) coefficient gamma_t, kg/s. Table I: 1e-4.
+    pub gamma_t: f64,
+    /// Whether bonded pairs also interact by Hertz contact when they overlap (MODEL.md: yes).
+    pub bonded_contacts: bool,
+}
+
+impl Default for InteractionParams {
+    fn default() -> Self {
+        Self {
+            friction: 1.0,
+            gamma_n: 1.0e-4,
+            gamma_t: 1.0e-4,
+            bonded_contacts: true,
+        }
+    }
+}
+
+/// Run control and numerics (MODEL.md section 3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunParams {
+    /// Integration time step dt, s. Default 1e-8 s (the 2008 paper's).
+    pub time_step_s: f64,
+    /// The run ends once no bond has broken for this long after first contact, s. Default 50 us.
+    pub quiet_time_s: f64,
+    /// The run ends at this simulated time in any case, s. Default 1 ms.
+    pub max_time_s: f64,
+    /// Largest accepted fraction of the estimated critical time step, dimensionless. Default 0.5.
+    pub stability_fraction: f64,
+    /// Verlet-list skin as a fraction of the largest particle diameter, dimensionless.
+    /// Default 0.1; the list is rebuilt when a particle has moved half the skin.
+    pub neighbor_skin: f64,
+}
+
+impl Default for RunParams {
+    fn default() -> Self {
+        Self {
+            time_step_s: 1.0e-8,
+            quiet_time_s: 50.0e-6,
+            max_time_s: 1.0e-3,
+            stability_fraction: 0.5,
+            neighbor_skin: 0.1,
+        }
+    }
+}
+
+/// The full parameter set.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    /// Spherical elements.
+    pub elements: ElementParams,
+    /// Beam-truss bonds.
+    pub beams: BeamParams,
+    /// The hard plate.
+    pub plate: PlateParams,
+    /// Contact interaction.
+    pub interaction: InteractionParams,
+    /// Run control.
+    pub run: RunParams,
+}
+
+impl Params {
+    /// Parses TOML text (any subset of keys) and validates it. `path` names the source in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
+        let p: Params = toml::from_str(text).map_err(|e| Error::ParamFile {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Reads and validates a TOML parameter file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// The fully resolved set as TOML text.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("parameters always serialise")
+    }
+
+    /// Rejects impossible values, naming the key and the accepted range.
+    pub fn validate(&self) -> Result<()> {
+        let e = &self.elements;
+        positive("elements.diameter_m", e.diameter_m)?;
+        positive("elements.density_kg_m3", e.density_kg_m3)?;
+        positive("elements.youngs_modulus_pa", e.youngs_modulus_pa)?;
+        poisson("elements.poisson_ratio", e.poisson_ratio)?;
+        let b = &self.beams;
+        positive("beams.youngs_modulus_pa", b.youngs_modulus_pa)?;
+        positive("beams.shear_modulus_pa", b.shear_modulus_pa)?;
+        positive("beams.diameter_m", b.diameter_m)?;
+        positive("beams.strain_threshold", b.strain_threshold)?;
+        in_range(
+            "beams.bending_threshold_deg",
+            b.bending_threshold_deg,
+            0.0,
+            180.0,
+            "a finite angle in (0, 180] degrees",
+        )?;
+        positive("beams.weibull_shape", b.weibull_shape)?;
+        let w = &self.plate;
+        positive("plate.youngs_modulus_pa", w.youngs_modulus_pa)?;
+        poisson("plate.poisson_ratio", w.poisson_ratio)?;
+        let i = &self.interaction;
+        non_negative("interaction.friction", i.friction)?;
+        non_negative("interaction.gamma_n", i.gamma_n)?;
+        non_negative("interaction.gamma_t", i.gamma_t)?;
+        let r = &self.run;
+        positive("run.time_step_s", r.time_step_s)?;
+        non_negative("run.quiet_time_s", r.quiet_time_s)?;
+        positive("run.max_time_s", r.max_time_s)?;
+        in_range(
+            "run.stability_fraction",
+            r.stability_fraction,
+            0.0,
+            1.0,
+            "a number in (0, 1]",
+        )?;
+        in_range(
+            "run.neighbor_skin",
+            r.neighbor_skin,
+            0.0,
+            1.0,
+            "a number in (0, 1] (fraction of the largest particle diameter)",
+        )?;
+        Ok(())
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::param(key, v, "a finite number > 0"))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::param(key, v, "a finite number >= 0"))
+    }
+}
+
+fn poisson(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > -1.0 && v < 0.5 {
+        Ok(())
+    } else {
+        Err(Error::param(key, v, "a Poisson ratio in (-1, 0.5)"))
+    }
+}
+
+/// Accepts `lo < v <= hi`.
+fn in_range(key: &str, v: f64, lo: f64, hi: f64, expected: &str) -> Result<()> {
+    if v.is_finite() && v > lo && v <= hi {
+        Ok(())
+    } else {
+        Err(Error::param(key, v, expected))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Params> {
+        Params::from_toml_str(text, Path::new("test.toml"))
+    }
+
+    #[test]
+    fn defaults_are_table_one() {
+        let p = Params::default();
+        assert_eq!(p.beams.youngs_modulus_pa, 6.0e9);
+        assert_eq!(p.beams.diameter_m, 0.5e-3);
+        assert_eq!(p.beams.strain_threshold, 0.02);
+        assert_eq!(p.beams.bending_threshold_deg, 3.5);
+        assert_eq!(p.beams.weibull_shape, 10.0);
+        assert_eq!(p.elements.youngs_modulus_pa, 3.0e9);
+        assert_eq!(p.elements.diameter_m, 0.5e-3);
+        assert_eq!(p.elements.density_kg_m3, 3000.0);
+        assert_eq!(p.plate.youngs_modulus_pa, 1.0e12);
+        assert_eq!(p.interaction.friction, 1.0);
+        assert_eq!(p.interaction.gamma_n, 1.0e-4);
+        assert_eq!(p.interaction.gamma_t, 1.0e-4);
+        assert_eq!(p.run.time_step_s, 1.0e-8);
+        p.validate().unwrap();
+    }
+
+    #[test]
+    fn subset_keeps_other_defaults() {
+        let p = parse("[beams]\nweibull_shape = 4.0\n[run]\ntime_step_s = 5e-9\n").unwrap();
+        assert_eq!(p.beams.weibull_shape, 4.0);
+        assert_eq!(p.run.time_step_s, 5e-9);
+        assert_eq!(p.beams.strain_threshold, 0.02);
+        assert_eq!(p.elements, ElementParams::default());
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let err = parse("[beams]\nyoung = 1.0\n").unwrap_err().to_string();
+        assert!(err.contains("young"), "{err}");
+        assert!(err.contains("youngs_modulus_pa"), "{err}");
+        let err = parse("[beam]\n").unwrap_err().to_string();
+        assert!(err.contains("beam"), "{err}");
+    }
+
+    #[test]
+    fn impossible_values_are_named_with_range() {
+        for (text, key) in [
+            ("[beams]\nyoungs_modulus_pa = -1.0", "beams.youngs_modulus_pa"),
+            ("[beams]\nweibull_shape = 0.0", "beams.weibull_shape"),
+            ("[elements]\ndiameter_m = 0.0", "elements.diameter_m"),
+            ("[elements]\npoisson_ratio = 0.5", "elements.poisson_ratio"),
+            ("[interaction]\ngamma_n = -1e-4", "interaction.gamma_n"),
+            ("[run]\ntime_step_s = 0.0", "run.time_step_s"),
+            ("[run]\nstability_fraction = 2.0", "run.stability_fraction"),
+        ] {
+            let err = parse(text).unwrap_err().to_string();
+            assert!(err.contains(key), "{text}: {err}");
+            assert!(err.contains("expected"), "{text}: {err}");
+        }
+    }
+
+    #[test]
+    fn resolved_set_round_trips() {
+        let mut p = Params::default();
+        p.beams.tension_only = true;
+        p.run.max_time_s = 3e-4;
+        let back = parse(&p.to_toml_string()).unwrap();
+        assert_eq!(p, back);
+    }
+}
