@@ -88,8 +88,32 @@ pub struct BeamResponse {
     pub energy: f64,
     /// Axial strain eps.
     pub strain: f64,
-    /// Larger of the two bending angles, rad.
-    pub bending_angle: f64,
+    /// sin theta = |n x e| at ends i and j.
+    pub bend_sin: [f64; 2],
+    /// cos theta = n . e at ends i and j.
+    pub bend_cos: [f64; 2],
+}
+
+impl BeamResponse {
+    /// Larger of the two bending angles theta_i, theta_j (rad).
+    pub fn bending_angle(&self) -> f64 {
+        let ti = self.bend_sin[0].atan2(self.bend_cos[0]);
+        let tj = self.bend_sin[1].atan2(self.bend_cos[1]);
+        ti.max(tj)
+    }
+
+    /// An upper bound of [`Self::bending_angle`] without trigonometry: theta <= tan theta for
+    /// theta < pi/2 (infinite beyond).
+    fn bending_angle_bound(&self) -> f64 {
+        let tan = |k: usize| {
+            if self.bend_cos[k] > 0.0 {
+                self.bend_sin[k] / self.bend_cos[k]
+            } else {
+                f64::INFINITY
+            }
+        };
+        tan(0).max(tan(1))
+    }
 }
 
 /// Evaluates the beam law (forces, torques, energy and breaking measures) for one bond.
@@ -118,15 +142,14 @@ pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
         + k.bending * (b_i.length_squared() + b_i.dot(b_j) + b_j.length_squared())
         + 0.5 * k.torsion * s * s;
 
-    let theta_i = b_i.length().atan2(n.dot(g.e_i));
-    let theta_j = b_j.length().atan2(n.dot(g.e_j));
     BeamResponse {
         force_j,
         torque_i,
         torque_j,
         energy,
         strain: eps,
-        bending_angle: theta_i.max(theta_j),
+        bend_sin: [b_i.length(), b_j.length()],
+        bend_cos: [n.dot(g.e_i), n.dot(g.e_j)],
     }
 }
 
@@ -149,22 +172,32 @@ impl BreakMode {
     }
 }
 
-/// The elliptic breaking rule: returns the two terms (strain, bending); the bond breaks when
-/// their sum reaches 1.
+/// The elliptic breaking rule: `Some(mode)` when (eps / eps_th)^2 + max(theta_i, theta_j) /
+/// theta_th >= 1, with the dominant term. The exact angles (atan2) are evaluated only when a
+/// cheap upper bound of the bending term does not already rule the break out.
 #[inline]
-pub fn breaking_terms(
+pub fn breaking_rule(
     r: &BeamResponse,
     eps_th: f64,
     theta_th: f64,
     tension_only: bool,
-) -> (f64, f64) {
+) -> Option<BreakMode> {
     let eps = if tension_only {
         r.strain.max(0.0)
     } else {
         r.strain
     };
     let a = eps / eps_th;
-    (a * a, r.bending_angle / theta_th)
+    let axial = a * a;
+    if axial + r.bending_angle_bound() / theta_th < 1.0 {
+        return None;
+    }
+    let bending = r.bending_angle() / theta_th;
+    (axial + bending >= 1.0).then_some(if axial >= bending {
+        BreakMode::Axial
+    } else {
+        BreakMode::Bending
+    })
 }
 
 #[cfg(test)]
@@ -290,15 +323,27 @@ mod tests {
         assert!((r.force_j.y - f_expect).abs() < 1e-4 * f_expect, "{} vs {f_expect}", r.force_j.y);
         assert!((r.torque_i.z + 4.0 * e * ib * phi / l).abs() < 1e-4 * 4.0 * e * ib * phi / l);
         assert!((r.torque_j.z + 2.0 * e * ib * phi / l).abs() < 1e-4 * 2.0 * e * ib * phi / l);
-        assert!((r.bending_angle - phi).abs() < 1e-12);
+        assert!((r.bending_angle() - phi).abs() < 1e-12);
     }
 
     #[test]
-    fn breaking_rule_terms() {
-        let r = BeamResponse { strain: -0.01, bending_angle: 0.03, ..Default::default() };
-        let (a, b) = breaking_terms(&r, 0.02, 0.06, false);
-        assert!((a - 0.25).abs() < 1e-15 && (b - 0.5).abs() < 1e-15);
-        let (a, _) = breaking_terms(&r, 0.02, 0.06, true);
-        assert_eq!(a, 0.0);
+    fn breaking_rule_is_the_ellipse() {
+        let at = |strain: f64, theta: f64| BeamResponse {
+            strain,
+            bend_sin: [theta.sin(), 0.0],
+            bend_cos: [theta.cos(), 1.0],
+            ..Default::default()
+        };
+        let (eps_th, theta_th) = (0.02, 0.06);
+        // On the ellipse (eps/eps_th)^2 + theta/theta_th = 1 the bond breaks, just inside not.
+        for (frac, mode) in [(0.9, BreakMode::Axial), (0.3, BreakMode::Bending)] {
+            let eps = -eps_th * frac;
+            let theta = theta_th * (1.0 - frac * frac);
+            assert_eq!(breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, false), Some(mode));
+            assert_eq!(breaking_rule(&at(eps, theta * 0.999999), eps_th, theta_th, false), None);
+            // In compression with tension_only, only bending counts.
+            assert_eq!(breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, true), None);
+        }
+        assert_eq!(breaking_rule(&at(0.0, 2.0), eps_th, theta_th, false), Some(BreakMode::Bending));
     }
 }

@@ -12,4 +12,4 @@ pub mod stability;
 pub mod state;
 pub mod thresholds;
 
-pub use simulation::{BreakEvent, Ledger, Simulation, Thermo};
+pub use simulation::{BreakEvent, Ledger, Simulation, StageTimes, Thermo};

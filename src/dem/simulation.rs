@@ -6,10 +6,12 @@
 //! and every sum is formed chunk by chunk in index order, so results are bit-identical for any
 //! thread count.
 
+use std::time::Instant;
+
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
-use super::beam::{BeamStiffness, BreakMode, beam_bond, breaking_terms};
+use super::beam::{BeamStiffness, BreakMode, beam_bond, breaking_rule};
 use super::hertz::{Body, ContactCoefficients, hertz_contact};
 use super::incidence::{Incidence, PairForce};
 use super::integrator::{drift_rotate, half_kick};
@@ -64,6 +66,25 @@ pub struct Ledger {
     pub particle_contacts: usize,
 }
 
+/// Wall-clock seconds spent in each stage of the step pipeline.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    /// Stage 1 (integration), s.
+    pub integrate: f64,
+    /// Stage 2: staleness check and Verlet-list rebuilds.
+    pub neighbors: f64,
+    /// Stage 3: beam bonds.
+    pub bonds: f64,
+    /// Stage 4: particle contacts.
+    pub contacts: f64,
+    /// Stage 5: gather, plate, second half kick.
+    pub gather: f64,
+    /// Stage 6: break events and compaction.
+    pub breaks: f64,
+    /// Verlet-list rebuilds.
+    pub rebuilds: u64,
+}
+
 /// A snapshot of the observables written to `thermo.csv`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Thermo {
@@ -107,6 +128,8 @@ pub struct Simulation {
     pub first_contact: Option<f64>,
     /// Number of bonds in the sample.
     pub n_bonds_initial: usize,
+    /// Time spent per stage.
+    pub timers: StageTimes,
     bond_incidence: Incidence,
     bond_buffer: Vec<PairForce>,
     contact_buffer: Vec<PairForce>,
@@ -177,6 +200,7 @@ impl Simulation {
         let mut sim = Self {
             params: params.clone(),
             n_bonds_initial: bonds.len(),
+            timers: StageTimes::default(),
             bond_buffer: vec![PairForce::default(); bonds.len()],
             particles,
             bonds,
@@ -197,8 +221,7 @@ impl Simulation {
         };
         sim.check_time_step(0.0)?;
         sim.rebuild_neighbors();
-        sim.compute_forces(false);
-        sim.record_breaks();
+        sim.prime();
         Ok(sim)
     }
 
@@ -270,9 +293,26 @@ impl Simulation {
     /// 6. [`Self::record_breaks`]: break events, energy ledger, compaction of broken bonds.
     pub fn step(&mut self) {
         let dt = self.params.run.time_step_s;
+        let mut clock = Instant::now();
+        let mut lap = |slot: &mut f64| {
+            let now = Instant::now();
+            *slot += (now - clock).as_secs_f64();
+            clock = now;
+        };
+        let mut t = self.timers;
         self.integrate_first_half();
-        self.update_neighbors();
-        self.compute_forces(true);
+        lap(&mut t.integrate);
+        if self.update_neighbors() {
+            t.rebuilds += 1;
+        }
+        lap(&mut t.neighbors);
+        let (bond_energy, fracture) = self.compute_bonds(dt);
+        lap(&mut t.bonds);
+        let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
+        lap(&mut t.contacts);
+        let plate = self.gather_and_kick(true);
+        lap(&mut t.gather);
+        self.update_ledger(bond_energy, fracture, contact_energy, contact_diss, n_contacts, plate);
         self.ledger.damping_loss += self.dissipation * dt;
         self.time += dt;
         self.steps += 1;
@@ -280,12 +320,28 @@ impl Simulation {
             self.first_contact = Some(self.time);
         }
         self.record_breaks();
+        lap(&mut t.breaks);
+        self.timers = t;
     }
 
-    fn compute_forces(&mut self, kick: bool) {
-        let (bond_energy, fracture) = self.compute_bonds();
+    /// Forces at t = 0, before the first step (no kick, no work correction).
+    fn prime(&mut self) {
+        let (bond_energy, fracture) = self.compute_bonds(0.0);
         let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
-        let (plate_energy, plate_diss, plate_force, n_plate) = self.gather_and_kick(kick);
+        let plate = self.gather_and_kick(false);
+        self.update_ledger(bond_energy, fracture, contact_energy, contact_diss, n_contacts, plate);
+        self.record_breaks();
+    }
+
+    fn update_ledger(
+        &mut self,
+        bond_energy: f64,
+        fracture: f64,
+        contact_energy: f64,
+        contact_diss: f64,
+        n_contacts: usize,
+        (plate_energy, plate_diss, plate_force, n_plate): (f64, f64, f64, usize),
+    ) {
         self.ledger.bond_energy = bond_energy;
         self.ledger.fracture_loss += fracture;
         self.ledger.contact_energy = contact_energy + plate_energy;
@@ -314,11 +370,13 @@ impl Simulation {
             });
     }
 
-    /// Stage 2: rebuild the contact candidates when stale.
-    fn update_neighbors(&mut self) {
-        if self.contacts.is_stale(&self.particles.x) {
+    /// Stage 2: rebuild the contact candidates when stale; true when rebuilt.
+    fn update_neighbors(&mut self) -> bool {
+        let stale = self.contacts.is_stale(&self.particles.x);
+        if stale {
             self.rebuild_neighbors();
         }
+        stale
     }
 
     fn rebuild_neighbors(&mut self) {
@@ -340,8 +398,15 @@ impl Simulation {
     }
 
     /// Stage 3: beam law of every intact bond. Returns (stored energy, energy of bonds broken now).
-    fn compute_bonds(&mut self) -> (f64, f64) {
+    ///
+    /// A bond that meets the rule at step n+1 exerts no force in the second half kick: in
+    /// velocity Verlet it stopped acting at the half step. The energy it releases is therefore
+    /// its energy at t_(n+1/2), U(x_(n+1)) + (dt/2) [F_j . (v_j - v_i) + T_i . w_i + T_j . w_j]
+    /// with the half-step velocities (first order in dt), which keeps the energy balance closed
+    /// while bonds break. `dt` is 0 when priming the forces at t = 0.
+    fn compute_bonds(&mut self, dt: f64) -> (f64, f64) {
         let (x, rot) = (&self.particles.x, &self.particles.rot);
+        let (v, w) = (&self.particles.v, &self.particles.w);
         let bonds = &self.bonds;
         let tension_only = self.params.beams.tension_only;
         let parts: Vec<(f64, f64, Vec<(u32, BreakMode)>)> = self
@@ -357,20 +422,19 @@ impl Simulation {
                     }
                     let g = bonds.geometry(b, x, rot);
                     let r = beam_bond(&g, bonds.rest_length[b], &bonds.stiffness[b]);
-                    let (ta, tb) = breaking_terms(
+                    let rule = breaking_rule(
                         &r,
                         bonds.strain_threshold[b],
                         bonds.bending_threshold[b],
                         tension_only,
                     );
-                    if ta + tb >= 1.0 {
+                    if let Some(mode) = rule {
                         *slot = PairForce::default();
-                        released += r.energy;
-                        let mode = if ta >= tb {
-                            BreakMode::Axial
-                        } else {
-                            BreakMode::Bending
-                        };
+                        let (i, j) = (bonds.i[b] as usize, bonds.j[b] as usize);
+                        let power = r.force_j.dot(v[j] - v[i])
+                            + r.torque_i.dot(w[i])
+                            + r.torque_j.dot(w[j]);
+                        released += r.energy + 0.5 * dt * power;
                         broke.push((b as u32, mode));
                     } else {
                         *slot = PairForce {
