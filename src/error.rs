@@ -62,12 +62,13 @@ pub enum Error {
     /// An input outside parameters and files is invalid (CLI option, orientation string, ...).
     #[error("{0}")]
     InvalidInput(String),
-    /// An I/O error with the path involved.
-    #[error("{path}: {source}")]
+    /// An I/O error with the path involved (the cause is printed by the error chain).
+    #[error("{path}")]
     Io {
         /// The file or folder.
         path: PathBuf,
         /// The underlying error.
+        #[source]
         source: std::io::Error,
     },
 }

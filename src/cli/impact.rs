@@ -33,10 +33,10 @@ pub struct ImpactArgs {
     #[command(flatten)]
     generator: CrystallineArgs,
     /// Collision energy K = M v^2 / 2, J.
-    #[arg(long, conflicts_with = "velocity_m_s")]
+    #[arg(long, conflicts_with = "velocity_m_s", allow_negative_numbers = true)]
     energy_j: Option<f64>,
     /// Impact velocity, m/s (default 120 when no energy is given).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     velocity_m_s: Option<f64>,
     /// Realization seed: draws the Weibull breaking thresholds.
     #[arg(long, default_value_t = 1)]
@@ -45,7 +45,7 @@ pub struct ImpactArgs {
     #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
     orientation: String,
     /// Maximum simulated time, us (overrides run.max_time_s).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_time_us: Option<f64>,
     /// Write a thermo.csv row every this many steps.
     #[arg(long, default_value_t = 100)]

@@ -33,7 +33,7 @@ struct CrystallineCmd {
 #[derive(Args, Clone, Debug)]
 pub struct CrystallineArgs {
     /// Sphere radius, mm.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     pub radius_mm: f64,
     /// Extra lattice rotation "rx,ry,rz" (degrees about fixed axes), applied after the default
     /// orientation (basal cleavage planes containing the impact axis).

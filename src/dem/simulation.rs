@@ -50,7 +50,7 @@ pub struct BreakEvent {
 /// Energies of the current state and losses so far, J; plate force, N.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Ledger {
-    /// Elastic energy stored in intact bonds.
+    /// Elastic energy stored in intact bonds (filled in by [`Simulation::thermo`]).
     pub bond_energy: f64,
     /// Elastic energy stored in particle-particle and particle-plate contacts.
     pub contact_energy: f64,
@@ -306,13 +306,13 @@ impl Simulation {
             t.rebuilds += 1;
         }
         lap(&mut t.neighbors);
-        let (bond_energy, fracture) = self.compute_bonds(dt);
+        let fracture = self.compute_bonds(dt);
         lap(&mut t.bonds);
         let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
         lap(&mut t.contacts);
         let plate = self.gather_and_kick(true);
         lap(&mut t.gather);
-        self.update_ledger(bond_energy, fracture, contact_energy, contact_diss, n_contacts, plate);
+        self.update_ledger(fracture, contact_energy, contact_diss, n_contacts, plate);
         self.ledger.damping_loss += self.dissipation * dt;
         self.time += dt;
         self.steps += 1;
@@ -326,23 +326,21 @@ impl Simulation {
 
     /// Forces at t = 0, before the first step (no kick, no work correction).
     fn prime(&mut self) {
-        let (bond_energy, fracture) = self.compute_bonds(0.0);
+        let fracture = self.compute_bonds(0.0);
         let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
         let plate = self.gather_and_kick(false);
-        self.update_ledger(bond_energy, fracture, contact_energy, contact_diss, n_contacts, plate);
+        self.update_ledger(fracture, contact_energy, contact_diss, n_contacts, plate);
         self.record_breaks();
     }
 
     fn update_ledger(
         &mut self,
-        bond_energy: f64,
         fracture: f64,
         contact_energy: f64,
         contact_diss: f64,
         n_contacts: usize,
         (plate_energy, plate_diss, plate_force, n_plate): (f64, f64, f64, usize),
     ) {
-        self.ledger.bond_energy = bond_energy;
         self.ledger.fracture_loss += fracture;
         self.ledger.contact_energy = contact_energy + plate_energy;
         self.ledger.plate_force = plate_force;
@@ -397,24 +395,25 @@ impl Simulation {
             .resize(self.contacts.len(), PairForce::default());
     }
 
-    /// Stage 3: beam law of every intact bond. Returns (stored energy, energy of bonds broken now).
+    /// Stage 3: beam law of every intact bond. Returns the energy released by bonds broken now
+    /// (the stored energy of intact bonds is summed on demand, [`Self::bond_energy`]).
     ///
     /// A bond that meets the rule at step n+1 exerts no force in the second half kick: in
     /// velocity Verlet it stopped acting at the half step. The energy it releases is therefore
     /// its energy at t_(n+1/2), U(x_(n+1)) + (dt/2) [F_j . (v_j - v_i) + T_i . w_i + T_j . w_j]
     /// with the half-step velocities (first order in dt), which keeps the energy balance closed
     /// while bonds break. `dt` is 0 when priming the forces at t = 0.
-    fn compute_bonds(&mut self, dt: f64) -> (f64, f64) {
+    fn compute_bonds(&mut self, dt: f64) -> f64 {
         let (x, rot) = (&self.particles.x, &self.particles.rot);
         let (v, w) = (&self.particles.v, &self.particles.w);
         let bonds = &self.bonds;
         let tension_only = self.params.beams.tension_only;
-        let parts: Vec<(f64, f64, Vec<(u32, BreakMode)>)> = self
+        let parts: Vec<(f64, Vec<(u32, BreakMode)>)> = self
             .bond_buffer
             .par_chunks_mut(CHUNK)
             .enumerate()
             .map(|(c, out)| {
-                let (mut stored, mut released, mut broke) = (0.0, 0.0, Vec::new());
+                let (mut released, mut broke) = (0.0, Vec::new());
                 for (k, slot) in out.iter_mut().enumerate() {
                     let b = c * CHUNK + k;
                     if bonds.broken[b] {
@@ -442,22 +441,35 @@ impl Simulation {
                             torque_i: r.torque_i,
                             torque_j: r.torque_j,
                         };
-                        stored += r.energy;
                     }
                 }
-                (stored, released, broke)
+                (released, broke)
             })
             .collect();
-        let (mut stored, mut released) = (0.0, 0.0);
-        for (s, r, broke) in parts {
-            stored += s;
+        let mut released = 0.0;
+        for (r, broke) in parts {
             released += r;
             for (b, mode) in broke {
                 self.bonds.broken[b as usize] = true;
                 self.new_breaks.push((b, mode));
             }
         }
-        (stored, released)
+        released
+    }
+
+    /// Elastic energy stored in the intact bonds, J (a deterministic chunked sum).
+    pub fn bond_energy(&self) -> f64 {
+        let (x, rot, b) = (&self.particles.x, &self.particles.rot, &self.bonds);
+        let parts: Vec<f64> = (0..b.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                (c * CHUNK..((c + 1) * CHUNK).min(b.len()))
+                    .filter(|&k| !b.broken[k])
+                    .map(|k| beam_bond(&b.geometry(k, x, rot), b.rest_length[k], &b.stiffness[k]).energy)
+                    .sum::<f64>()
+            })
+            .collect();
+        parts.iter().sum()
     }
 
     /// Stage 4: Hertz law of every candidate pair. Returns (energy, dissipated power, contacts).
@@ -637,7 +649,10 @@ impl Simulation {
                 *a += b;
             }
         }
-        let l = &self.ledger;
+        let l = &Ledger {
+            bond_energy: self.bond_energy(),
+            ..self.ledger
+        };
         Thermo {
             time: self.time,
             kinetic: s[0],
