@@ -29,6 +29,8 @@
 
 use glam::DVec3;
 
+use super::lanes::{Real, V3};
+
 /// Stiffness coefficients of one beam, precomputed from its material and rest length.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BeamStiffness {
@@ -104,7 +106,7 @@ impl BeamResponse {
 
     /// An upper bound of [`Self::bending_angle`] without trigonometry: theta <= tan theta for
     /// theta < pi/2 (infinite beyond).
-    fn bending_angle_bound(&self) -> f64 {
+    pub fn bending_angle_bound(&self) -> f64 {
         let tan = |k: usize| {
             if self.bend_cos[k] > 0.0 {
                 self.bend_sin[k] / self.bend_cos[k]
@@ -119,30 +121,93 @@ impl BeamResponse {
 /// Evaluates the beam law (forces, torques, energy and breaking measures) for one bond.
 #[inline]
 pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
+    let t = beam_law(
+        &BeamFrames {
+            chord: g.chord.into(),
+            e_i: g.e_i.into(),
+            y_i: g.y_i.into(),
+            e_j: g.e_j.into(),
+            y_j: g.y_j.into(),
+        },
+        l0,
+        k.axial,
+        k.bending,
+        k.torsion,
+    );
+    BeamResponse {
+        force_j: t.force_j.into(),
+        torque_i: t.torque_i.into(),
+        torque_j: t.torque_j.into(),
+        energy: t.energy,
+        strain: t.strain,
+        bend_sin: t.bend_sin,
+        bend_cos: t.bend_cos,
+    }
+}
+
+/// [`BeamGeometry`] over any [`Real`] (one bond, or four in lanes).
+#[derive(Debug, Clone, Copy)]
+pub struct BeamFrames<T> {
+    /// Chord x_j - x_i.
+    pub chord: V3<T>,
+    /// x axis at end i.
+    pub e_i: V3<T>,
+    /// y axis at end i.
+    pub y_i: V3<T>,
+    /// x axis at end j.
+    pub e_j: V3<T>,
+    /// y axis at end j.
+    pub y_j: V3<T>,
+}
+
+/// [`BeamResponse`] over any [`Real`].
+#[derive(Debug, Clone, Copy)]
+pub struct BeamTerms<T> {
+    /// Force on j.
+    pub force_j: V3<T>,
+    /// Torque on i.
+    pub torque_i: V3<T>,
+    /// Torque on j.
+    pub torque_j: V3<T>,
+    /// Stored energy.
+    pub energy: T,
+    /// Axial strain.
+    pub strain: T,
+    /// sin theta at i and j.
+    pub bend_sin: [T; 2],
+    /// cos theta at i and j.
+    pub bend_cos: [T; 2],
+}
+
+/// The beam law of the module doc, for one bond or for four in lanes: `axial` = E_b A,
+/// `bending` = k_b = 2 E_b I_b / L0, `torsion` = G_b J / L0.
+#[inline(always)]
+pub fn beam_law<T: Real>(g: &BeamFrames<T>, l0: T, axial: T, bending: T, torsion: T) -> BeamTerms<T> {
     let len = g.chord.length();
-    let n = g.chord / len;
+    let n = g.chord.scale(T::splat(1.0) / len);
     let eps = (len - l0) / l0;
     let b_i = n.cross(g.e_i);
     let b_j = n.cross(g.e_j);
     let yy = g.y_i.cross(g.y_j);
     let s = n.dot(yy);
 
-    let g_i = k.bending * (2.0 * b_i + b_j);
-    let g_j = k.bending * (b_i + 2.0 * b_j);
-    let h = k.torsion * s;
-    let q = g.e_i.cross(g_i) + g.e_j.cross(g_j) + h * yy;
-    let q_perp = q - n * n.dot(q);
+    let two = T::splat(2.0);
+    let g_i = (b_i.scale(two) + b_j).scale(bending);
+    let g_j = (b_i + b_j.scale(two)).scale(bending);
+    let h = torsion * s;
+    let q = g.e_i.cross(g_i) + g.e_j.cross(g_j) + yy.scale(h);
+    let q_perp = q - n.scale(n.dot(q));
 
-    let force_j = -k.axial * eps * n - q_perp / len;
+    let force_j = -(n.scale(axial * eps) + q_perp.scale(T::splat(1.0) / len));
     let yi_yj = g.y_i.dot(g.y_j);
-    let torque_i = -g.e_i.cross(g_i.cross(n)) - h * (n.dot(g.y_i) * g.y_j - yi_yj * n);
-    let torque_j = -g.e_j.cross(g_j.cross(n)) - h * (yi_yj * n - n.dot(g.y_j) * g.y_i);
+    let torque_i = -(g.e_i.cross(g_i.cross(n)) + (g.y_j.scale(n.dot(g.y_i)) - n.scale(yi_yj)).scale(h));
+    let torque_j = -(g.e_j.cross(g_j.cross(n)) + (n.scale(yi_yj) - g.y_i.scale(n.dot(g.y_j))).scale(h));
 
-    let energy = 0.5 * k.axial * l0 * eps * eps
-        + k.bending * (b_i.length_squared() + b_i.dot(b_j) + b_j.length_squared())
-        + 0.5 * k.torsion * s * s;
-
-    BeamResponse {
+    let half = T::splat(0.5);
+    let energy = half * axial * l0 * eps * eps
+        + bending * (b_i.length_squared() + b_i.dot(b_j) + b_j.length_squared())
+        + half * torsion * s * s;
+    BeamTerms {
         force_j,
         torque_i,
         torque_j,

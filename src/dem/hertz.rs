@@ -14,6 +14,8 @@
 
 use glam::DVec3;
 
+use super::lanes::{Real, V3};
+
 /// Coefficients of a contact law, shared by all pairs of one kind.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactCoefficients {
@@ -114,26 +116,63 @@ pub fn contact_response(
     arm_j: f64,
     c: &ContactCoefficients,
 ) -> ContactResponse {
+    let t = contact_law(n.into(), xi, r_eff, v_rel.into(), arm_i, arm_j, c);
+    ContactResponse {
+        force_j: t.force_j.into(),
+        torque_i: t.torque_i.into(),
+        torque_j: t.torque_j.into(),
+        energy: t.energy,
+        dissipation: t.dissipation,
+        normal_force: t.normal_force,
+    }
+}
+
+/// [`ContactResponse`] over any [`Real`].
+#[derive(Debug, Clone, Copy)]
+pub struct ContactTerms<T> {
+    /// Force on j.
+    pub force_j: V3<T>,
+    /// Torque on i.
+    pub torque_i: V3<T>,
+    /// Torque on j.
+    pub torque_j: V3<T>,
+    /// Stored Hertz energy.
+    pub energy: T,
+    /// Dissipated power.
+    pub dissipation: T,
+    /// Normal force magnitude.
+    pub normal_force: T,
+}
+
+/// The contact law of the module doc for an overlap `xi` > 0, for one pair or four in lanes.
+#[inline(always)]
+pub fn contact_law<T: Real>(
+    n: V3<T>,
+    xi: T,
+    r_eff: T,
+    v_rel: V3<T>,
+    arm_i: T,
+    arm_j: T,
+    c: &ContactCoefficients,
+) -> ContactTerms<T> {
+    let zero = T::splat(0.0);
     let sqrt_r_xi = (r_eff * xi).sqrt();
-    let elastic = c.hertz * sqrt_r_xi * xi;
+    let elastic = T::splat(c.hertz) * sqrt_r_xi * xi;
     let v_n = v_rel.dot(n);
-    let normal = (elastic - c.gamma_n * v_n).max(0.0);
+    let normal = (elastic - T::splat(c.gamma_n) * v_n).max(zero);
     let damping_n = normal - elastic;
 
-    let v_t = v_rel - v_n * n;
+    let v_t = v_rel - n.scale(v_n);
     let speed_t = v_t.length();
-    let f_t = if speed_t > 0.0 {
-        let mag = (c.gamma_t * speed_t).min(c.friction * normal);
-        -mag / speed_t * v_t
-    } else {
-        DVec3::ZERO
-    };
-    let force_j = normal * n + f_t;
-    ContactResponse {
+    let mag = (T::splat(c.gamma_t) * speed_t).min(T::splat(c.friction) * normal);
+    let inv_speed = speed_t.select_gt(zero, T::splat(1.0) / speed_t, zero);
+    let f_t = v_t.scale(-(mag * inv_speed));
+    let force_j = n.scale(normal) + f_t;
+    ContactTerms {
         force_j,
-        torque_i: (arm_i * n).cross(-f_t),
-        torque_j: (-arm_j * n).cross(f_t),
-        energy: 0.4 * elastic * xi,
+        torque_i: n.scale(arm_i).cross(-f_t),
+        torque_j: n.scale(-arm_j).cross(f_t),
+        energy: T::splat(0.4) * elastic * xi,
         dissipation: -(damping_n * v_n + f_t.dot(v_t)),
         normal_force: normal,
     }

@@ -11,11 +11,12 @@ use glam::DVec3;
 pub struct PairForce {
     /// Force on the second particle j, N.
     pub force_j: DVec3,
-    /// Torque on the first particle i, N m.
-    pub torque_i: DVec3,
-    /// Torque on the second particle j, N m.
-    pub torque_j: DVec3,
+    /// Torques on the first (i) and second (j) particle, N m.
+    pub torque: [DVec3; 2],
 }
+
+/// Sign of the pair force on each end: -1 on i, +1 on j.
+const END_SIGN: [f64; 2] = [-1.0, 1.0];
 
 /// For every particle, the pairs it belongs to and at which end, in ascending pair order.
 #[derive(Debug, Clone, Default)]
@@ -55,13 +56,9 @@ impl Incidence {
         let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
         for &e in &self.entries[self.offsets[p] as usize..self.offsets[p + 1] as usize] {
             let pf = &buffer[(e >> 1) as usize];
-            if e & 1 == 1 {
-                f += pf.force_j;
-                t += pf.torque_j;
-            } else {
-                f -= pf.force_j;
-                t += pf.torque_i;
-            }
+            let end = (e & 1) as usize;
+            f += END_SIGN[end] * pf.force_j;
+            t += pf.torque[end];
         }
         (f, t)
     }
@@ -82,8 +79,8 @@ mod tests {
     fn gather_applies_action_reaction() {
         let inc = Incidence::build(3, &[0, 1], &[1, 2]);
         let buf = [
-            PairForce { force_j: DVec3::X, torque_i: DVec3::Y, torque_j: DVec3::Z },
-            PairForce { force_j: DVec3::Y, torque_i: DVec3::X, torque_j: DVec3::Z },
+            PairForce { force_j: DVec3::X, torque: [DVec3::Y, DVec3::Z] },
+            PairForce { force_j: DVec3::Y, torque: [DVec3::X, DVec3::Z] },
         ];
         assert_eq!(inc.gather(0, &buf), (-DVec3::X, DVec3::Y));
         assert_eq!(inc.gather(1, &buf), (DVec3::X - DVec3::Y, DVec3::Z + DVec3::X));

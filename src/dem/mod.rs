@@ -2,8 +2,10 @@
 //! time-step pipeline ([`simulation::Simulation::step`]).
 
 pub mod beam;
+pub mod bond_stage;
 pub mod hertz;
 pub mod incidence;
+pub mod lanes;
 pub mod integrator;
 pub mod neighbors;
 pub mod plate;

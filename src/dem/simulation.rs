@@ -11,7 +11,8 @@ use std::time::Instant;
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
-use super::beam::{BeamStiffness, BreakMode, beam_bond, breaking_rule};
+use super::beam::{BeamStiffness, BreakMode, beam_bond};
+use super::bond_stage::{BondStage, ChunkResult};
 use super::hertz::{Body, ContactCoefficients, hertz_contact};
 use super::incidence::{Incidence, PairForce};
 use super::integrator::{drift_rotate, half_kick};
@@ -26,9 +27,6 @@ use crate::{Error, Result};
 
 /// Items per parallel work unit (also the granularity of the deterministic partial sums).
 const CHUNK: usize = 2048;
-
-/// Compact the bond arrays once this fraction of slots is broken.
-const COMPACT_FRACTION: f64 = 0.02;
 
 /// One broken bond.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,7 +134,6 @@ pub struct Simulation {
     particle_coeff: ContactCoefficients,
     plate_coeff: ContactCoefficients,
     skin: f64,
-    broken_slots: usize,
     new_breaks: Vec<(u32, BreakMode)>,
     dissipation: f64,
 }
@@ -215,7 +212,6 @@ impl Simulation {
             particle_coeff,
             plate_coeff,
             skin: params.run.neighbor_skin * 2.0 * r_max,
-            broken_slots: 0,
             new_breaks: Vec::new(),
             dissipation: 0.0,
         };
@@ -306,13 +302,13 @@ impl Simulation {
             t.rebuilds += 1;
         }
         lap(&mut t.neighbors);
-        let fracture = self.compute_bonds(dt);
+        let bonded = self.compute_bonds(dt);
         lap(&mut t.bonds);
-        let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
+        let free = self.compute_contacts();
         lap(&mut t.contacts);
         let plate = self.gather_and_kick(true);
         lap(&mut t.gather);
-        self.update_ledger(fracture, contact_energy, contact_diss, n_contacts, plate);
+        self.update_ledger(bonded, free, plate);
         self.ledger.damping_loss += self.dissipation * dt;
         self.time += dt;
         self.steps += 1;
@@ -326,27 +322,25 @@ impl Simulation {
 
     /// Forces at t = 0, before the first step (no kick, no work correction).
     fn prime(&mut self) {
-        let fracture = self.compute_bonds(0.0);
-        let (contact_energy, contact_diss, n_contacts) = self.compute_contacts();
+        let bonded = self.compute_bonds(0.0);
+        let free = self.compute_contacts();
         let plate = self.gather_and_kick(false);
-        self.update_ledger(fracture, contact_energy, contact_diss, n_contacts, plate);
+        self.update_ledger(bonded, free, plate);
         self.record_breaks();
     }
 
     fn update_ledger(
         &mut self,
-        fracture: f64,
-        contact_energy: f64,
-        contact_diss: f64,
-        n_contacts: usize,
+        (fracture, bonded_energy, bonded_diss, bonded_n): (f64, f64, f64, usize),
+        (free_energy, free_diss, free_n): (f64, f64, usize),
         (plate_energy, plate_diss, plate_force, n_plate): (f64, f64, f64, usize),
     ) {
         self.ledger.fracture_loss += fracture;
-        self.ledger.contact_energy = contact_energy + plate_energy;
+        self.ledger.contact_energy = bonded_energy + free_energy + plate_energy;
         self.ledger.plate_force = plate_force;
         self.ledger.plate_contacts = n_plate;
-        self.ledger.particle_contacts = n_contacts;
-        self.dissipation = contact_diss + plate_diss;
+        self.ledger.particle_contacts = bonded_n + free_n;
+        self.dissipation = bonded_diss + free_diss + plate_diss;
     }
 
     /// Stage 1: half kick, drift, rotate; refreshes the rotation matrices.
@@ -377,84 +371,70 @@ impl Simulation {
         stale
     }
 
+    /// Compacts broken bond slots out (their pairs join the contact list if close) and builds
+    /// the Verlet list of pairs that share no intact bond.
     fn rebuild_neighbors(&mut self) {
-        let exclude_bonded = !self.params.interaction.bonded_contacts;
+        if self.bonds.broken.iter().any(|&b| b) {
+            self.bonds.compact();
+            self.bond_incidence =
+                Incidence::build(self.particles.len(), &self.bonds.i, &self.bonds.j);
+            self.bond_buffer.truncate(self.bonds.len());
+        }
         let (bonds, inc) = (&self.bonds, &self.bond_incidence);
         self.contacts = VerletList::build(
             &self.particles.x,
             &self.particles.radius,
             self.skin,
             |i, j| {
-                exclude_bonded
-                    && inc.pairs_of(i).any(|b| {
-                        !bonds.broken[b] && (bonds.i[b] as usize == j || bonds.j[b] as usize == j)
-                    })
+                inc.pairs_of(i)
+                    .any(|b| bonds.i[b] as usize == j || bonds.j[b] as usize == j)
             },
         );
         self.contact_buffer
             .resize(self.contacts.len(), PairForce::default());
     }
 
-    /// Stage 3: beam law of every intact bond. Returns the energy released by bonds broken now
-    /// (the stored energy of intact bonds is summed on demand, [`Self::bond_energy`]).
+    /// Stage 3: every bond slot ([`super::bond_stage`]): beam law and breaking rule of intact
+    /// bonds, and the Hertz contact of the slot's pair. Returns (energy released by bonds broken
+    /// now, contact energy, dissipated power, contacts).
     ///
     /// A bond that meets the rule at step n+1 exerts no force in the second half kick: in
     /// velocity Verlet it stopped acting at the half step. The energy it releases is therefore
     /// its energy at t_(n+1/2), U(x_(n+1)) + (dt/2) [F_j . (v_j - v_i) + T_i . w_i + T_j . w_j]
     /// with the half-step velocities (first order in dt), which keeps the energy balance closed
     /// while bonds break. `dt` is 0 when priming the forces at t = 0.
-    fn compute_bonds(&mut self, dt: f64) -> f64 {
-        let (x, rot) = (&self.particles.x, &self.particles.rot);
-        let (v, w) = (&self.particles.v, &self.particles.w);
-        let bonds = &self.bonds;
-        let tension_only = self.params.beams.tension_only;
-        let parts: Vec<(f64, Vec<(u32, BreakMode)>)> = self
+    fn compute_bonds(&mut self, dt: f64) -> (f64, f64, f64, usize) {
+        let p = &self.particles;
+        let stage = BondStage {
+            x: &p.x,
+            v: &p.v,
+            w: &p.w,
+            rot: &p.rot,
+            radius: &p.radius,
+            bonds: &self.bonds,
+            contact: &self.particle_coeff,
+            bonded_contacts: self.params.interaction.bonded_contacts,
+            tension_only: self.params.beams.tension_only,
+            dt,
+        };
+        let parts: Vec<ChunkResult> = self
             .bond_buffer
             .par_chunks_mut(CHUNK)
             .enumerate()
-            .map(|(c, out)| {
-                let (mut released, mut broke) = (0.0, Vec::new());
-                for (k, slot) in out.iter_mut().enumerate() {
-                    let b = c * CHUNK + k;
-                    if bonds.broken[b] {
-                        continue;
-                    }
-                    let g = bonds.geometry(b, x, rot);
-                    let r = beam_bond(&g, bonds.rest_length[b], &bonds.stiffness[b]);
-                    let rule = breaking_rule(
-                        &r,
-                        bonds.strain_threshold[b],
-                        bonds.bending_threshold[b],
-                        tension_only,
-                    );
-                    if let Some(mode) = rule {
-                        *slot = PairForce::default();
-                        let (i, j) = (bonds.i[b] as usize, bonds.j[b] as usize);
-                        let power = r.force_j.dot(v[j] - v[i])
-                            + r.torque_i.dot(w[i])
-                            + r.torque_j.dot(w[j]);
-                        released += r.energy + 0.5 * dt * power;
-                        broke.push((b as u32, mode));
-                    } else {
-                        *slot = PairForce {
-                            force_j: r.force_j,
-                            torque_i: r.torque_i,
-                            torque_j: r.torque_j,
-                        };
-                    }
-                }
-                (released, broke)
-            })
+            .map(|(c, out)| stage.run_chunk(c * CHUNK, out))
             .collect();
-        let mut released = 0.0;
-        for (r, broke) in parts {
-            released += r;
-            for (b, mode) in broke {
+        let (mut released, mut energy, mut power, mut count) = (0.0, 0.0, 0.0, 0);
+        for part in parts {
+            released += part.released;
+            energy += part.contact_energy;
+            power += part.dissipation;
+            count += part.contacts;
+            for (b, mode) in part.broke {
                 self.bonds.broken[b as usize] = true;
                 self.new_breaks.push((b, mode));
             }
         }
-        released
+        (released, energy, power, count)
     }
 
     /// Elastic energy stored in the intact bonds, J (a deterministic chunked sum).
@@ -499,8 +479,7 @@ impl Simulation {
                             count += 1;
                             PairForce {
                                 force_j: r.force_j,
-                                torque_i: r.torque_i,
-                                torque_j: r.torque_j,
+                                torque: [r.torque_i, r.torque_j],
                             }
                         }
                         None => PairForce::default(),
@@ -572,7 +551,8 @@ impl Simulation {
         })
     }
 
-    /// Stage 6: events for the bonds broken this step; compaction once enough have broken.
+    /// Stage 6: events for the bonds broken this step (their slots are compacted out at the
+    /// next neighbour rebuild).
     fn record_breaks(&mut self) {
         if self.new_breaks.is_empty() {
             return;
@@ -590,15 +570,7 @@ impl Simulation {
                 mode,
             });
         }
-        self.broken_slots += self.new_breaks.len();
         self.new_breaks.clear();
-        if self.broken_slots as f64 > COMPACT_FRACTION * self.bonds.len() as f64 {
-            self.bonds.compact();
-            self.broken_slots = 0;
-            self.bond_incidence =
-                Incidence::build(self.particles.len(), &self.bonds.i, &self.bonds.j);
-            self.bond_buffer.truncate(self.bonds.len());
-        }
     }
 
     /// Time of the last break, if any bond has broken.

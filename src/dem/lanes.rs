@@ -1,0 +1,278 @@
+//! Arithmetic generic over a scalar `f64` and a pack of four ([`F4`]), so each interaction law is
+//! written once and evaluated either for one pair (diagnostics, tests) or for four pairs at a
+//! time in the step loop, where the compiler maps [`F4`] onto SIMD registers.
+//!
+//! Every lane operation is the same IEEE-754 operation as the scalar one (no fused multiply-add,
+//! no reassociation), so a lane of an [`F4`] evaluation is bit-identical to the scalar result.
+
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+
+use glam::DVec3;
+
+/// A real number type: `f64` or a pack of lanes.
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+{
+    /// The value `x` in every lane.
+    fn splat(x: f64) -> Self;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// Lane-wise minimum (`self` if either is NaN is not relied upon).
+    fn min(self, o: Self) -> Self;
+    /// Lane-wise maximum.
+    fn max(self, o: Self) -> Self;
+    /// Lane-wise `if self > rhs { a } else { b }`.
+    fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        if self < o { self } else { o }
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        if self > o { self } else { o }
+    }
+    #[inline(always)]
+    fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self {
+        if self > rhs { a } else { b }
+    }
+}
+
+/// Four f64 lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C, align(32))]
+pub struct F4(pub [f64; 4]);
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                F4([
+                    self.0[0] $op o.0[0],
+                    self.0[1] $op o.0[1],
+                    self.0[2] $op o.0[2],
+                    self.0[3] $op o.0[3],
+                ])
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+lanewise!(Div, div, /);
+
+impl Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        F4(self.0.map(|a| -a))
+    }
+}
+
+impl AddAssign for F4 {
+    #[inline(always)]
+    fn add_assign(&mut self, o: F4) {
+        *self = *self + o;
+    }
+}
+
+impl F4 {
+    /// Applies `f` lane by lane.
+    #[inline(always)]
+    fn map2(self, o: F4, f: impl Fn(f64, f64) -> f64) -> F4 {
+        F4([
+            f(self.0[0], o.0[0]),
+            f(self.0[1], o.0[1]),
+            f(self.0[2], o.0[2]),
+            f(self.0[3], o.0[3]),
+        ])
+    }
+}
+
+impl Real for F4 {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F4([x; 4])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F4(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.map2(o, Real::min)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.map2(o, Real::max)
+    }
+    #[inline(always)]
+    fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self {
+        F4([
+            if self.0[0] > rhs.0[0] { a.0[0] } else { b.0[0] },
+            if self.0[1] > rhs.0[1] { a.0[1] } else { b.0[1] },
+            if self.0[2] > rhs.0[2] { a.0[2] } else { b.0[2] },
+            if self.0[3] > rhs.0[3] { a.0[3] } else { b.0[3] },
+        ])
+    }
+}
+
+/// A 3-vector over a [`Real`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct V3<T> {
+    /// x component.
+    pub x: T,
+    /// y component.
+    pub y: T,
+    /// z component.
+    pub z: T,
+}
+
+impl<T: Real> V3<T> {
+    /// The vector (x, y, z).
+    #[inline(always)]
+    pub fn new(x: T, y: T, z: T) -> Self {
+        Self { x, y, z }
+    }
+    /// Dot product.
+    #[inline(always)]
+    pub fn dot(self, o: Self) -> T {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    /// Cross product.
+    #[inline(always)]
+    pub fn cross(self, o: Self) -> Self {
+        Self {
+            x: self.y * o.z - o.y * self.z,
+            y: self.z * o.x - o.z * self.x,
+            z: self.x * o.y - o.x * self.y,
+        }
+    }
+    /// Squared length.
+    #[inline(always)]
+    pub fn length_squared(self) -> T {
+        self.dot(self)
+    }
+    /// Length.
+    #[inline(always)]
+    pub fn length(self) -> T {
+        self.dot(self).sqrt()
+    }
+    /// Scaled by `s`.
+    #[inline(always)]
+    pub fn scale(self, s: T) -> Self {
+        Self {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+    /// Lane-wise `if c > rhs { a } else { b }` for each component.
+    #[inline(always)]
+    pub fn select_gt(c: T, rhs: T, a: Self, b: Self) -> Self {
+        Self {
+            x: c.select_gt(rhs, a.x, b.x),
+            y: c.select_gt(rhs, a.y, b.y),
+            z: c.select_gt(rhs, a.z, b.z),
+        }
+    }
+}
+
+impl<T: Real> Add for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Self::new(self.x + o.x, self.y + o.y, self.z + o.z)
+    }
+}
+
+impl<T: Real> Sub for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Self::new(self.x - o.x, self.y - o.y, self.z - o.z)
+    }
+}
+
+impl<T: Real> Neg for V3<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self::new(-self.x, -self.y, -self.z)
+    }
+}
+
+impl From<DVec3> for V3<f64> {
+    #[inline(always)]
+    fn from(v: DVec3) -> Self {
+        Self::new(v.x, v.y, v.z)
+    }
+}
+
+impl From<V3<f64>> for DVec3 {
+    #[inline(always)]
+    fn from(v: V3<f64>) -> Self {
+        DVec3::new(v.x, v.y, v.z)
+    }
+}
+
+impl V3<F4> {
+    /// Packs four vectors, one per lane.
+    #[inline(always)]
+    pub fn pack(v: [DVec3; 4]) -> Self {
+        Self {
+            x: F4([v[0].x, v[1].x, v[2].x, v[3].x]),
+            y: F4([v[0].y, v[1].y, v[2].y, v[3].y]),
+            z: F4([v[0].z, v[1].z, v[2].z, v[3].z]),
+        }
+    }
+
+    /// Lane `k` as a vector.
+    #[inline(always)]
+    pub fn lane(&self, k: usize) -> DVec3 {
+        DVec3::new(self.x.0[k], self.y.0[k], self.z.0[k])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_match_scalar_bitwise() {
+        let a = [0.3, -1.7, 2.5e-7, 9.0];
+        let b = [1.1, 0.2, -3.0, 1e-300];
+        let (fa, fb) = (F4(a), F4(b));
+        for k in 0..4 {
+            assert_eq!((fa * fb).0[k], a[k] * b[k]);
+            assert_eq!((fa / fb).0[k], a[k] / b[k]);
+            assert_eq!(fa.sqrt().0[k].to_bits(), a[k].sqrt().to_bits());
+            assert_eq!(fa.min(fb).0[k], a[k].min(b[k]));
+            assert_eq!(fa.select_gt(fb, fa, fb).0[k], if a[k] > b[k] { a[k] } else { b[k] });
+        }
+        let u = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
+        let w = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
+        for k in 0..4 {
+            assert_eq!(u.cross(w).lane(k), u.lane(k).cross(w.lane(k)));
+        }
+    }
+}

@@ -1,0 +1,743 @@
+//! Physics acceptance tests: the engine against numbers that physics predicts in closed form
+//! (Hertz impact, beam vibration and statics, energy and momentum conservation).
+//!
+//! Run with `cargo test --release --test physics -- --nocapture` to see measured vs predicted.
+
+use std::f64::consts::PI;
+
+use glam::{DMat3, DQuat, DVec3};
+use shatter::dem::Simulation;
+use shatter::dem::thresholds::gamma;
+use shatter::impact::{Impact, ImpactSpeed};
+use shatter::params::Params;
+use shatter::sample::crystalline::hcp_sphere;
+use shatter::sample::{BondLabel, Phase, Sample, SampleBond};
+
+/// Element radius and diameter used throughout (Table I: 0.5 mm diameter).
+const R: f64 = 0.25e-3;
+const D: f64 = 0.5e-3;
+
+/// Height of free-space tests: many sample radii above the plate z = 0.
+const FREE_Z: f64 = 20e-3;
+
+fn sphere_mass(r: f64, rho: f64) -> f64 {
+    rho * 4.0 / 3.0 * PI * r.powi(3)
+}
+
+/// A sample of unbonded particles of radius `R` at `positions`.
+fn particles(positions: &[DVec3]) -> Sample {
+    let n = positions.len();
+    Sample {
+        position: positions.to_vec(),
+        radius: vec![R; n],
+        phase: vec![Phase::Crystalline; n],
+        grain: vec![0; n],
+        bonds: Vec::new(),
+    }
+}
+
+/// Two particles, j at `xi + chord`, bonded with rest length `l0`.
+fn bonded_pair(chord: DVec3, l0: f64) -> Sample {
+    let xi = DVec3::new(0.0, 0.0, FREE_Z);
+    let mut s = particles(&[xi, xi + chord]);
+    s.bonds.push(SampleBond {
+        i: 0,
+        j: 1,
+        label: BondLabel::Crystalline,
+        rest_length: Some(l0),
+    });
+    s
+}
+
+fn undamped(mut p: Params) -> Params {
+    p.interaction.gamma_n = 0.0;
+    p.interaction.gamma_t = 0.0;
+    p
+}
+
+/// Times at which `y` crosses zero from below (`up`) or from above, by linear interpolation
+/// between samples. Near a zero crossing of a smooth oscillation the curvature vanishes, so the
+/// interpolation error is O(dt^3) per crossing.
+fn crossings(t: &[f64], y: &[f64], up: bool) -> Vec<f64> {
+    let mut out = Vec::new();
+    for k in 1..y.len() {
+        let (a, b) = (y[k - 1], y[k]);
+        let hit = if up {
+            a < 0.0 && b >= 0.0
+        } else {
+            a > 0.0 && b <= 0.0
+        };
+        if hit {
+            out.push(t[k - 1] + (t[k] - t[k - 1]) * a / (a - b));
+        }
+    }
+    out
+}
+
+/// Mean period from same-direction crossings (first to last).
+fn period(c: &[f64]) -> f64 {
+    assert!(c.len() >= 3, "too few crossings: {c:?}");
+    (c[c.len() - 1] - c[0]) / (c.len() - 1) as f64
+}
+
+/// A small deterministic RNG (splitmix64), uniform in [-1, 1).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        2.0 * ((z >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+    }
+
+    fn vec3(&mut self) -> DVec3 {
+        DVec3::new(self.uniform(), self.uniform(), self.uniform())
+    }
+}
+
+fn relative(measured: f64, predicted: f64) -> f64 {
+    (measured - predicted).abs() / predicted.abs()
+}
+
+// ---------------------------------------------------------------------------------------------
+// 1. Hertz impact of one sphere on the plate
+// ---------------------------------------------------------------------------------------------
+
+struct Bounce {
+    /// Contact duration from the interpolated entry and exit times, s.
+    duration: f64,
+    /// Steps with z < r, times dt, s.
+    duration_steps: f64,
+    /// Rebound speed, m/s.
+    v_out: f64,
+    /// Ledger damping loss at the end, J.
+    damping_loss: f64,
+    /// Total energy at start and end, J.
+    total: (f64, f64),
+}
+
+/// Drops one sphere of radius `R` on the plate at `v_in`, time step `dt`.
+fn bounce(params: &Params, v_in: f64, dt: f64) -> Bounce {
+    let mut p = params.clone();
+    p.run.time_step_s = dt;
+    // Start just above the plate: the sphere touches it after about 10 steps.
+    let z0 = R + 10.0 * v_in * dt;
+    let mut sim = Simulation::new(&particles(&[DVec3::new(0.0, 0.0, z0)]), &p, 1).unwrap();
+    sim.particles.v[0] = DVec3::new(0.0, 0.0, -v_in);
+    let e0 = sim.thermo().total;
+    let (mut t_in, mut t_out, mut inside) = (None, None, 0usize);
+    let mut z_prev = z0;
+    while t_out.is_none() {
+        sim.step();
+        let z = sim.particles.x[0].z;
+        let t = sim.time;
+        if z < R {
+            inside += 1;
+        }
+        if z_prev >= R && z < R {
+            t_in = Some(t - dt + dt * (z_prev - R) / (z_prev - z));
+        }
+        if z_prev < R && z >= R {
+            t_out = Some(t - dt + dt * (R - z_prev) / (z - z_prev));
+        }
+        z_prev = z;
+        assert!(sim.steps < 1_000_000, "the sphere never left the plate");
+    }
+    assert!(sim.first_contact.is_some());
+    // A few more steps in free flight: the velocity no longer changes.
+    for _ in 0..3 {
+        sim.step();
+    }
+    let th = sim.thermo();
+    assert_eq!(th.ledger.plate_contacts, 0);
+    Bounce {
+        duration: t_out.unwrap() - t_in.unwrap(),
+        duration_steps: inside as f64 * dt,
+        v_out: sim.particles.v[0].z,
+        damping_loss: th.ledger.damping_loss,
+        total: (e0, th.total),
+    }
+}
+
+/// Hertz sphere-on-plate quantities for radius `R`: (mass, k = (4/3) E* sqrt(R)).
+fn hertz_plate(p: &Params) -> (f64, f64) {
+    let (el, pl) = (&p.elements, &p.plate);
+    let inv_e_star = (1.0 - el.poisson_ratio.powi(2)) / el.youngs_modulus_pa
+        + (1.0 - pl.poisson_ratio.powi(2)) / pl.youngs_modulus_pa;
+    let k = 4.0 / 3.0 / inv_e_star * R.sqrt();
+    (sphere_mass(R, el.density_kg_m3), k)
+}
+
+#[test]
+fn hertz_contact_time_and_elastic_restitution() {
+    let params = undamped(Params::default());
+    let (m, k) = hertz_plate(&params);
+    // t_c = c (5 m / (4 k))^(2/5) v^(-1/5) with c = 2 int_0^1 du / sqrt(1 - u^(5/2))
+    // = (4/5) B(2/5, 1/2) = 2.94329... (Landau & Lifshitz, Theory of Elasticity, section 9).
+    let c = 0.8 * gamma(0.4) * gamma(0.5) / gamma(0.9);
+    assert!((c - 2.9432).abs() < 1e-4, "{c}");
+    for v in [1.0f64, 10.0] {
+        let t_c = c * (5.0 * m / (4.0 * k)).powf(0.4) * v.powf(-0.2);
+        // At least ~3000 steps per contact (t_c is 5.0 us at 1 m/s and 3.1 us at 10 m/s).
+        let dt = 1e-9;
+        assert!(t_c / dt > 200.0);
+        let b = bounce(&params, v, dt);
+        let e = b.v_out / v;
+        eprintln!(
+            "hertz v = {v} m/s: contact {:.6e} s (steps: {:.6e}), Hertz t_c {t_c:.6e} s, \
+             rel. err {:.2e}; restitution {e:.8}; energy {:.6e} -> {:.6e} J",
+            b.duration,
+            b.duration_steps,
+            relative(b.duration, t_c),
+            b.total.0,
+            b.total.1
+        );
+        // Velocity Verlet errs by O((pi dt / t_c)^2) ~ 1e-6 here, and entry and exit are
+        // interpolated where the force vanishes like xi^(3/2), so the measured time is good to
+        // far better than 1e-4. 0.2% (the brief asks for 2%) leaves margin and still catches
+        // any wrong factor in the Hertz law (a factor 2 in R or E* changes t_c by 15-30%).
+        assert!(relative(b.duration, t_c) < 2e-3, "contact time");
+        assert!((b.duration_steps - b.duration).abs() <= 1.01 * dt);
+        // Without damping the Hertz force is conservative: e = 1 up to the integrator's
+        // O((omega dt)^2) ~ 1e-6; 1e-4 is a generous bound (the brief asks for 1%).
+        assert!((e - 1.0).abs() < 1e-4, "restitution {e}");
+        assert_eq!(b.damping_loss, 0.0);
+    }
+}
+
+#[test]
+fn hertz_damped_restitution_matches_first_order_loss() {
+    // Table I damping (gamma_n = 1e-4 kg/s) is weak: gamma_n / sqrt(k_eff m) ~ 1e-3. To first
+    // order in gamma_n the loss is gamma_n int v^2 dt over the elastic trajectory,
+    //   dE = gamma_n int v dxi = 2 gamma_n v xi_max int_0^1 sqrt(1 - u^(5/2)) du
+    //      = 2 gamma_n v xi_max (2/5) B(2/5, 3/2),
+    // with xi_max = (5 m v^2 / (4 k))^(2/5).
+    let params = Params::default();
+    let (m, k) = hertz_plate(&params);
+    let gamma_n = params.interaction.gamma_n;
+    let beta = 0.4 * gamma(0.4) * gamma(1.5) / gamma(1.9);
+    for v in [1.0f64, 10.0] {
+        let b = bounce(&params, v, 1e-9);
+        let xi_max = (5.0 * m * v * v / (4.0 * k)).powf(0.4);
+        let predicted = 2.0 * gamma_n * v * xi_max * beta;
+        let lost = 0.5 * m * (v * v - b.v_out * b.v_out);
+        let e = b.v_out / v;
+        let e_pred = (1.0 - predicted / (0.5 * m * v * v)).sqrt();
+        eprintln!(
+            "damped hertz v = {v} m/s: restitution {e:.8} (first order {e_pred:.8}); \
+             kinetic energy lost {lost:.6e} J, ledger {:.6e} J, predicted {predicted:.6e} J; \
+             total {:.9e} -> {:.9e} J",
+            b.damping_loss, b.total.0, b.total.1
+        );
+        assert!(e < 1.0);
+        // Second-order terms in the damping ratio (~1e-3) and the clipping of the normal force
+        // at zero in the last ~1% of the overlap (where k xi^(3/2) < gamma_n v) make the
+        // first-order loss good to ~1% (0.3-0.4% is observed); 2% bounds that.
+        assert!(
+            relative(lost, predicted) < 2e-2,
+            "loss {lost} vs {predicted}"
+        );
+        // The ledger must account for what the sphere actually lost: its rectangle rule with
+        // half-step velocities errs by O(dt / t_c) ~ 3e-4 at most (1e-6 is observed).
+        assert!(
+            relative(b.damping_loss, lost) < 1e-3,
+            "ledger {} vs {lost}",
+            b.damping_loss
+        );
+        assert!(relative(b.total.1, b.total.0) < 1e-6, "total energy");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// 2. Axial vibration of a bonded pair
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn bonded_pair_axial_frequency() {
+    let mut params = undamped(Params::default());
+    // The pair oscillates by +-1e-4 L0 about L0 = 2 R, so it overlaps by up to 5e-8 m in the
+    // compressed half; exclude the Hertz contact of the bonded pair to test the bond alone.
+    params.interaction.bonded_contacts = false;
+    let b = &params.beams;
+    let l0 = D;
+    let area = PI * b.diameter_m.powi(2) / 4.0;
+    let k_a = b.youngs_modulus_pa * area / l0;
+    let m = sphere_mass(R, params.elements.density_kg_m3);
+    // Two equal masses on a spring: reduced mass m / 2.
+    let omega = (2.0 * k_a / m).sqrt();
+    let t_pred = 2.0 * PI / omega;
+    params.run.time_step_s = t_pred / 1000.0;
+    let dt = params.run.time_step_s;
+    let chord = DVec3::new(l0 * (1.0 + 1e-4), 0.0, 0.0);
+    let mut sim = Simulation::new(&bonded_pair(chord, l0), &params, 1).unwrap();
+    let (mut t, mut y) = (vec![0.0], vec![1e-4 * l0]);
+    let steps = (10.3 * t_pred / dt) as usize;
+    for _ in 0..steps {
+        sim.step();
+        t.push(sim.time);
+        y.push((sim.particles.x[1] - sim.particles.x[0]).length() - l0);
+    }
+    let up = crossings(&t, &y, true);
+    let down = crossings(&t, &y, false);
+    let t_meas = 0.5 * (period(&up) + period(&down));
+    let amp = y.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    eprintln!(
+        "axial: period {t_meas:.8e} s vs sqrt(2 k_a / m) prediction {t_pred:.8e} s, rel. err \
+         {:.2e} ({} up / {} down crossings); amplitude {amp:.4e} m (start {:.4e} m)",
+        relative(t_meas, t_pred),
+        up.len(),
+        down.len(),
+        1e-4 * l0
+    );
+    // Velocity Verlet shortens the period by (omega dt)^2 / 24 = 1.6e-6 at dt = T / 1000 (its
+    // discrete frequency is (2 / dt) asin(omega dt / 2)); the collinear axial law is linear in L.
+    // 1e-4 relative (the brief asks for 1%) allows any second-order integrator at this step.
+    let t_verlet = PI * dt / (0.5 * omega * dt).asin();
+    eprintln!(
+        "axial: velocity-Verlet discrete period {t_verlet:.8e} s, measured rel. err vs it {:.2e}",
+        relative(t_meas, t_verlet)
+    );
+    assert!(relative(t_meas, t_pred) < 1e-4, "axial period");
+    // No energy leaks out of the mode: the amplitude stays 1e-4 L0.
+    assert!(relative(amp, 1e-4 * l0) < 1e-3);
+}
+
+// ---------------------------------------------------------------------------------------------
+// 3. Bending and twist against the Euler-Bernoulli element
+// ---------------------------------------------------------------------------------------------
+
+/// A bonded pair along x at its rest length; `deform` changes positions or orientations, then
+/// one step from rest (v = w = 0, no forces at t = 0, so the drift moves nothing) evaluates the
+/// forces and torques of the deformed state into `particles.f` / `.t`.
+fn static_response(deform: impl FnOnce(&mut Simulation)) -> (DVec3, DVec3, DVec3, DVec3) {
+    let mut params = undamped(Params::default());
+    params.interaction.bonded_contacts = false;
+    let mut sim = Simulation::new(&bonded_pair(DVec3::new(D, 0.0, 0.0), D), &params, 1).unwrap();
+    let p = &sim.particles;
+    assert!(
+        p.f.iter().chain(&p.t).all(|f| f.length() == 0.0),
+        "undeformed bond exerts forces"
+    );
+    deform(&mut sim);
+    let x0 = sim.particles.x.clone();
+    sim.step();
+    assert_eq!(
+        sim.particles.x, x0,
+        "the particles moved in the evaluation step"
+    );
+    let p = &sim.particles;
+    (p.f[0], p.f[1], p.t[0], p.t[1])
+}
+
+fn beam_constants(p: &Params) -> (f64, f64) {
+    let d = p.beams.diameter_m;
+    let i_b = PI * d.powi(4) / 64.0;
+    (
+        p.beams.youngs_modulus_pa * i_b,
+        p.beams.shear_modulus_pa * 2.0 * i_b,
+    )
+}
+
+#[test]
+fn bending_matches_euler_bernoulli_element() {
+    let (ei, gj) = beam_constants(&Params::default());
+    let l = D;
+    // Corrections to the linear element are O(delta/L) ~ 1e-6 (geometric) and round-off is
+    // ~1e-16 * FREE_Z / delta ~ 1e-8; 1e-4 relative (the brief asks for 1%) is a safe bound
+    // that still separates the balanced element from e.g. the 2008 paper's 3 E I / L^2 moment.
+    let tol = 1e-4;
+    let check = |what: &str, got: f64, want: f64| {
+        eprintln!(
+            "{what}: {got:.9e} vs EB {want:.9e}, rel. err {:.2e}",
+            relative(got, want)
+        );
+        assert!(relative(got, want) < tol, "{what}: {got} vs {want}");
+    };
+    // Components the linear element says vanish: they are O(delta / L) = 1e-6 of the main
+    // ones (the chord turns by delta / L), so 1e-5 of the scale.
+    let small = |v: DVec3, scale: f64, what: &str| {
+        assert!(v.length() < 1e-5 * scale, "{what} should vanish: {v}");
+    };
+
+    // (a) End j displaced transversely by delta, both ends clamped (no rotation): transverse
+    // force 12 E I delta / L^3 against the displacement, end moments 6 E I delta / L^2 at both
+    // ends, in the same sense.
+    let delta = 1e-6 * l;
+    let (fi, fj, ti, tj) = static_response(|s| s.particles.x[1].y += delta);
+    let f_eb = 12.0 * ei * delta / l.powi(3);
+    let m_eb = 6.0 * ei * delta / l.powi(2);
+    check("displacement: force on j (-y)", -fj.y, f_eb);
+    check("displacement: moment on i (+z)", ti.z, m_eb);
+    check("displacement: moment on j (+z)", tj.z, m_eb);
+    small(fi + fj, f_eb, "F_i + F_j");
+    small(DVec3::new(fj.x, 0.0, fj.z), f_eb, "F_j off the y axis");
+    small(DVec3::new(ti.x, ti.y, 0.0), m_eb, "T_i off the z axis");
+
+    // (b) End i rotated by phi about z, j clamped, no displacement: moments 4 E I phi / L at i
+    // and 2 E I phi / L at j (against the rotation), shear 6 E I phi / L^2.
+    let phi = 1e-6;
+    let (fi, fj, ti, tj) = static_response(|s| s.particles.q[0] = DQuat::from_rotation_z(phi));
+    check("rotation: moment on i (-z)", -ti.z, 4.0 * ei * phi / l);
+    check("rotation: moment on j (-z)", -tj.z, 2.0 * ei * phi / l);
+    check(
+        "rotation: shear on j (+y)",
+        fj.y,
+        6.0 * ei * phi / l.powi(2),
+    );
+    small(fi + fj, 6.0 * ei * phi / l.powi(2), "F_i + F_j");
+    // Moment balance about i: T_i + T_j + d x F_j = 0.
+    small(
+        ti + tj + DVec3::new(l, 0.0, 0.0).cross(fj),
+        4.0 * ei * phi / l,
+        "moment balance",
+    );
+
+    // (c) End j twisted by psi about the bond axis: torque G J psi / L0 against the twist at j,
+    // the opposite one at i, no force.
+    let psi = 1e-6;
+    let (fi, fj, ti, tj) = static_response(|s| s.particles.q[1] = DQuat::from_rotation_x(psi));
+    check("twist: torque on j (-x)", -tj.x, gj * psi / l);
+    check("twist: torque on i (+x)", ti.x, gj * psi / l);
+    small(fi, gj * psi / l / l, "twist force on i");
+    small(fj, gj * psi / l / l, "twist force on j");
+}
+
+#[test]
+fn bonded_pair_torsional_frequency() {
+    let mut params = undamped(Params::default());
+    params.interaction.bonded_contacts = false;
+    let (_, gj) = beam_constants(&params);
+    let l0 = D;
+    let m = sphere_mass(R, params.elements.density_kg_m3);
+    let i_p = 0.4 * m * R * R;
+    // Opposite twists theta_i = -theta_j: psi = theta_j - theta_i obeys
+    // I_p psi'' = -2 (G J / L0) psi.
+    let omega = (2.0 * gj / (l0 * i_p)).sqrt();
+    let t_pred = 2.0 * PI / omega;
+    params.run.time_step_s = t_pred / 1000.0;
+    let dt = params.run.time_step_s;
+    let mut sim = Simulation::new(&bonded_pair(DVec3::new(l0, 0.0, 0.0), l0), &params, 1).unwrap();
+    // Amplitude psi_max = 2 w0 / omega = 1e-3 rad: the sin^2 law's nonlinearity is ~psi^2 = 1e-6.
+    let w0 = 0.5e-3 * omega;
+    sim.particles.w[0] = DVec3::new(-w0, 0.0, 0.0);
+    sim.particles.w[1] = DVec3::new(w0, 0.0, 0.0);
+    let (mut t, mut y) = (Vec::new(), Vec::new());
+    let steps = (10.3 * t_pred / dt) as usize;
+    let mut worst_bend: f64 = 0.0;
+    for _ in 0..steps {
+        sim.step();
+        let rel = sim.particles.q[0].inverse() * sim.particles.q[1];
+        t.push(sim.time);
+        y.push(2.0 * rel.x.atan2(rel.w));
+        worst_bend = worst_bend.max(rel.y.abs().max(rel.z.abs()));
+    }
+    let up = crossings(&t, &y, true);
+    let down = crossings(&t, &y, false);
+    let t_meas = 0.5 * (period(&up) + period(&down));
+    let amp = y.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    eprintln!(
+        "torsion: period {t_meas:.8e} s vs sqrt(2 G J / (L0 I_p)) prediction {t_pred:.8e} s, \
+         rel. err {:.2e}; amplitude {amp:.6e} rad (predicted {:.6e}); off-axis rotation {worst_bend:.1e}",
+        relative(t_meas, t_pred),
+        2.0 * w0 / omega
+    );
+    // As for the axial mode: Verlet shortens the period by (omega dt)^2 / 24 = 1.6e-6, and the
+    // sin^2 twist energy softens it, lengthening it by psi_max^2 / 4 = 2.5e-7 (measured
+    // together: 1.4e-6). 1e-4 relative (the brief asks for 1%) is safe.
+    let a = 2.0 * w0 / omega;
+    let t_expect = PI * dt / (0.5 * omega * dt).asin() * (1.0 + a * a / 4.0);
+    eprintln!(
+        "torsion: Verlet + anharmonic period {t_expect:.8e} s, measured rel. err vs it {:.2e}",
+        relative(t_meas, t_expect)
+    );
+    assert!(relative(t_meas, t_pred) < 1e-4, "torsional period");
+    assert!(
+        relative(amp, 2.0 * w0 / omega) < 1e-3,
+        "torsional amplitude"
+    );
+    // Pure twist about the bond axis excites no bending.
+    assert!(worst_bend < 1e-12, "{worst_bend}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// 4-6. Conservation laws in a bonded hcp ball
+// ---------------------------------------------------------------------------------------------
+
+/// An hcp ball of `radius` (elements of diameter `D`) centred at `centre`.
+fn hcp_ball(radius: f64, centre: DVec3) -> Sample {
+    let mut s = hcp_sphere(radius, D, DQuat::IDENTITY).unwrap();
+    for p in &mut s.position {
+        *p += centre;
+    }
+    s
+}
+
+/// Random velocities (components uniform in [-v, v]) and spins (in [-w, w]) with zero total
+/// momentum and zero total angular momentum: the centre-of-mass velocity and the rigid rotation
+/// omega = I^-1 L (I including the spins' inertia) are subtracted.
+fn random_motion(sim: &mut Simulation, v: f64, w: f64, seed: u64) {
+    let mut rng = Rng(seed);
+    let p = &mut sim.particles;
+    let n = p.len();
+    for a in 0..n {
+        p.v[a] = v * rng.vec3();
+        p.w[a] = w * rng.vec3();
+    }
+    let mass: f64 = p.mass.iter().sum();
+    let com = (0..n).map(|a| p.mass[a] * p.x[a]).sum::<DVec3>() / mass;
+    let v_com = (0..n).map(|a| p.mass[a] * p.v[a]).sum::<DVec3>() / mass;
+    let mut l = DVec3::ZERO;
+    let mut inertia = DMat3::ZERO;
+    for a in 0..n {
+        p.v[a] -= v_com;
+        let r = p.x[a] - com;
+        l += p.mass[a] * r.cross(p.v[a]) + p.inertia(a) * p.w[a];
+        inertia += p.mass[a]
+            * (DMat3::from_diagonal(DVec3::splat(r.length_squared()))
+                - DMat3::from_cols(r * r.x, r * r.y, r * r.z))
+            + DMat3::from_diagonal(DVec3::splat(p.inertia(a)));
+    }
+    let omega = inertia.inverse() * l;
+    for a in 0..n {
+        let r = p.x[a] - com;
+        p.v[a] -= omega.cross(r);
+        p.w[a] -= omega;
+    }
+}
+
+fn unbreakable(mut p: Params) -> Params {
+    p.beams.strain_threshold = 1.0;
+    p.beams.bending_threshold_deg = 90.0;
+    p
+}
+
+/// Sum over particles of |F|^2 / m + |T|^2 / I for the current forces (W / s, i.e. J / s^2).
+fn force_norm(sim: &Simulation) -> f64 {
+    let p = &sim.particles;
+    (0..p.len())
+        .map(|a| {
+            p.f[a].length_squared() * p.inv_mass[a] + p.t[a].length_squared() * p.inv_inertia[a]
+        })
+        .sum()
+}
+
+#[test]
+fn undamped_ball_conserves_energy() {
+    // Velocity Verlet does not conserve H exactly: for a linear system it conserves
+    //   H_mod = H - (dt^2 / 8) sum_a (|F_a|^2 / m_a + |T_a|^2 / I_a)
+    // (per normal mode: v^2/2 + omega^2 x^2/2 - (omega dt)^2 omega^2 x^2 / 8). H itself fluctuates
+    // by up to (omega dt)^2 / 4 of each mode's energy, which at the default dt = 1e-8 s and the
+    // ball's fastest modes (omega ~ 1e7 rad/s; Gershgorin bound 3e7) is ~1e-3, not 1e-4: that
+    // part of the brief cannot hold for H at dt = 1e-8 whatever the engine does. Starting at
+    // equilibrium (all energy kinetic), H - H(0) = sum_k (omega_k dt)^2 omega_k^2 x_k^2 / 8 >= 0,
+    // whose time average is (dt^2 / 8) sum_k omega_k^2 E_k = (dt^2 / 8) (v^T K v / 2): the
+    // stiffness quadratic form along the initial velocities, measured below by a static
+    // evaluation of the bond energy at the displacement s (v, w). So this test checks
+    //  (a) H - H(0) >= 0 on average, with the predicted mean (a bug in a force, a torque or the
+    //      energy bookkeeping would not give it);
+    //  (b) H_mod, the quantity the integrator does conserve, within the brief's 1e-4 at dt = 1e-8;
+    //  (c) no drift: H - H(0) averages the same over both halves of the run.
+    let params = unbreakable(undamped(Params::default()));
+    let dt = params.run.time_step_s;
+    assert_eq!(dt, 1e-8);
+    let sample = hcp_ball(2e-3, DVec3::new(0.0, 0.0, FREE_Z));
+    let mut sim = Simulation::new(&sample, &params, 3).unwrap();
+    // 0.1 m/s and 400 rad/s (0.1 m/s at the surface): strains ~1e-4, far from any threshold.
+    random_motion(&mut sim, 0.1, 400.0, 11);
+    let (v, w) = (sim.particles.v.clone(), sim.particles.w.clone());
+
+    // v^T K v / 2 = U(s v, s w) / s^2 for small s (displacements ~1e-10 m: the anharmonic
+    // correction is ~1e-6; Hertz contacts at zero overlap add no stiffness).
+    let s = 1e-9;
+    let mut probe = Simulation::new(&sample, &params, 3).unwrap();
+    for a in 0..probe.particles.len() {
+        probe.particles.x[a] += s * v[a];
+        probe.particles.q[a] = DQuat::from_scaled_axis(s * w[a]);
+    }
+    probe.step();
+    let quad = probe.thermo().ledger.bond_energy / (s * s);
+
+    let th0 = sim.thermo();
+    let e0 = th0.total;
+    assert!(th0.ledger.bond_energy == 0.0 && th0.kinetic > 0.0);
+    let h_mod = |sim: &Simulation| sim.thermo().total - dt * dt / 8.0 * force_norm(sim);
+    let m0 = h_mod(&sim);
+    let steps = 10_000;
+    let (mut worst, mut worst_mod) = (0.0f64, 0.0f64);
+    let mut halves = [0.0; 2];
+    for k in 0..steps {
+        sim.step();
+        let th = sim.thermo();
+        let err = (th.total - e0) / e0;
+        worst = worst.max(err.abs());
+        worst_mod = worst_mod.max(((h_mod(&sim) - m0) / e0).abs());
+        halves[2 * k / steps] += err / (steps / 2) as f64;
+    }
+    let th = sim.thermo();
+    assert_eq!(th.broken_bonds, 0);
+    let mean = 0.5 * (halves[0] + halves[1]);
+    let predicted = dt * dt / 8.0 * quad / e0;
+    eprintln!(
+        "energy: {} particles, {} bonds, dt {dt:e} s, {steps} steps: |H - H0| / H0 max {worst:.3e}, \
+         mean {mean:.4e} (predicted (dt^2/8) v^T K v / (2 H0) = {predicted:.4e}, rel. err {:.2e}), \
+         halves {:.4e} / {:.4e}; modified energy H_mod max rel. change {worst_mod:.3e}; \
+         {} particle contacts at the end",
+        sim.particles.len(),
+        sim.bonds.len(),
+        relative(mean, predicted),
+        halves[0],
+        halves[1],
+        th.ledger.particle_contacts
+    );
+    // (a) The mean is a time average over ~300 periods of the fast modes, so the oscillating
+    // terms average out to ~1e-2 of it; contact forces and anharmonicity are < 1e-3 of the bond
+    // forces. 5% bounds these (0.5% is observed).
+    assert!(
+        relative(mean, predicted) < 0.05,
+        "mean energy error {mean} vs {predicted}"
+    );
+    // The largest excursion of H is at most twice its mean (each mode's term is between 0 and
+    // twice its average).
+    assert!(worst < 2.0 * predicted * 1.1, "energy excursion {worst}");
+    // (b) What remains in H_mod is O((omega dt)^4) ~ 1e-5 of the vibrational energy plus
+    // anharmonic terms: within the brief's 1e-4.
+    assert!(worst_mod < 1e-4, "modified energy {worst_mod}");
+    // (c) A linear drift D over the run makes the halves' means differ by D / 2: this bounds the
+    // drift by 2e-5 of H (2e-7 is observed; the fluctuation itself is 1.8e-3).
+    assert!((halves[0] - halves[1]).abs() < 1e-5, "drift {halves:?}");
+}
+
+#[test]
+fn impact_with_breaking_and_damping_conserves_energy() {
+    // A 2 mm hcp ball (389 elements, 1902 bonds) at 120 m/s, Table I parameters, 1e4 steps.
+    let sample = hcp_ball(2e-3, DVec3::ZERO);
+    let mut params = Params::default();
+    params.run.max_time_s = 1e-4;
+    let mut impact = Impact::prepare(
+        &sample,
+        &params,
+        ImpactSpeed::Velocity(120.0),
+        DQuat::IDENTITY,
+        5,
+    )
+    .unwrap();
+    let k = impact.energy;
+    let mut e0 = None;
+    let mut worst: f64 = 0.0;
+    let out = impact
+        .run(100, |_, th| {
+            let e = *e0.get_or_insert(th.total);
+            worst = worst.max(((th.total - e) / e).abs());
+            Ok(())
+        })
+        .unwrap();
+    let (a, b) = (out.initial_thermo, out.final_thermo);
+    let l = &b.ledger;
+    eprintln!(
+        "impact: K = {k:.6e} J, total {:.8e} -> {:.8e} J, rel. change {:.2e} (worst {worst:.2e}); \
+         {} bonds broken, fracture {:.4e} J, damping {:.4e} J, kinetic {:.4e} J, rotational \
+         {:.4e} J, bonds {:.4e} J, contacts {:.4e} J; {} fragments",
+        a.total,
+        b.total,
+        relative(b.total, a.total),
+        b.broken_bonds,
+        l.fracture_loss,
+        l.damping_loss,
+        b.kinetic,
+        b.rotational,
+        l.bond_energy,
+        l.contact_energy,
+        out.fragments.len()
+    );
+    // At t = 0 all energy is the collision energy K = M v^2 / 2.
+    assert!(relative(a.total, k) < 1e-12);
+    assert!(impact.sim.first_contact.is_some());
+    assert!(b.broken_bonds > 0 && l.fracture_loss > 0.0 && l.damping_loss > 0.0);
+    // The integrator's bounded error concerns only the vibrational energy (bond + contact
+    // energy is ~1% of K), broken bonds release their half-step energy, and the damping power
+    // is integrated by the rectangle rule: the balance closes to ~3e-5. 1e-3 is the brief's.
+    assert!(worst < 1e-3, "energy balance {worst}");
+    assert!(relative(b.total, a.total) < 1e-3, "final energy balance");
+}
+
+#[test]
+fn free_ball_conserves_momentum_and_angular_momentum() {
+    // Table I parameters (damped, frictional contacts: bonded neighbours overlap as they
+    // vibrate), random motion of 0.5 m/s and 2000 rad/s with zero total P and L, 2000 steps.
+    let params = Params::default();
+    let sample = hcp_ball(2e-3, DVec3::new(0.0, 0.0, FREE_Z));
+    let mut sim = Simulation::new(&sample, &params, 3).unwrap();
+    random_motion(&mut sim, 0.5, 2000.0, 29);
+    let measure = |sim: &Simulation| {
+        let p = &sim.particles;
+        let n = p.len();
+        let mass: f64 = p.mass.iter().sum();
+        let com = (0..n).map(|a| p.mass[a] * p.x[a]).sum::<DVec3>() / mass;
+        let (mut mom, mut ang, mut mom_scale, mut ang_scale) = (DVec3::ZERO, DVec3::ZERO, 0.0, 0.0);
+        for a in 0..n {
+            let pa = p.mass[a] * p.v[a];
+            let la = (p.x[a] - com).cross(pa) + p.inertia(a) * p.w[a];
+            mom += pa;
+            ang += la;
+            mom_scale += pa.length();
+            ang_scale += (p.x[a] - com).cross(pa).length() + p.inertia(a) * p.w[a].length();
+        }
+        (mom, ang, mom_scale, ang_scale, com)
+    };
+    let (mut worst_p, mut worst_l) = (0.0f64, 0.0f64);
+    let mut contacts = 0;
+    for _ in 0..2000 {
+        sim.step();
+        let (mom, ang, ps, ls, com) = measure(&sim);
+        worst_p = worst_p.max(mom.length() / ps);
+        worst_l = worst_l.max(ang.length() / ls);
+        contacts = contacts.max(sim.ledger.particle_contacts);
+        // The thermo sums agree (its L is about the origin: L_com + X x P).
+        let th = sim.thermo();
+        assert!((th.momentum - mom).length() < 1e-12 * ps);
+        assert!(
+            (th.angular_momentum - ang - com.cross(mom)).length()
+                < 1e-12 * (ls + com.length() * ps)
+        );
+    }
+    let th = sim.thermo();
+    eprintln!(
+        "momentum: 2000 steps, max |P| / sum |m v| = {worst_p:.2e}, max |L| / sum |r x m v| + I |w| \
+         = {worst_l:.2e}; up to {contacts} particle contacts, damping loss {:.3e} J, {} broken",
+        th.ledger.damping_loss, th.broken_bonds
+    );
+    // Forces act in equal and opposite pairs with balanced moments (bonds: T_i + T_j + d x F_j
+    // = 0; contacts: lever arms a_i + a_j = |d|), and the kicks and drifts of velocity Verlet
+    // preserve P and L exactly, so only round-off remains: ~1e-16 per operation, a random walk
+    // over 4000 kicks of sums over ~10 pair forces per particle: ~1e-14 (3e-14 and 2e-15 are
+    // observed). 1e-12 is the brief's bound.
+    assert!(contacts > 0, "the test should exercise contacts");
+    assert!(th.ledger.damping_loss > 0.0);
+    assert!(worst_p < 1e-12, "momentum {worst_p}");
+    assert!(worst_l < 1e-12, "angular momentum {worst_l}");
+}
+
+#[test]
+fn undamped_ball_energy_within_1e4_at_fine_step() {
+    // The brief's literal check on H itself: the Verlet fluctuation scales as dt^2 (up to 3e-3
+    // at 1e-8 s above, 1.2e-4 measured at 2e-9 s), so at dt = 1.5e-9 s it is ~7e-5, within 1e-4
+    // over 1e4 steps.
+    let mut params = unbreakable(undamped(Params::default()));
+    params.run.time_step_s = 1.5e-9;
+    let sample = hcp_ball(2e-3, DVec3::new(0.0, 0.0, FREE_Z));
+    let mut sim = Simulation::new(&sample, &params, 3).unwrap();
+    random_motion(&mut sim, 0.1, 400.0, 11);
+    let e0 = sim.thermo().total;
+    let mut worst: f64 = 0.0;
+    for k in 0..10_000 {
+        sim.step();
+        if k % 10 == 0 {
+            worst = worst.max(((sim.thermo().total - e0) / e0).abs());
+        }
+    }
+    eprintln!("energy at dt = 1.5e-9 s: max |H - H0| / H0 = {worst:.3e} over 1e4 steps");
+    assert!(worst < 1e-4, "{worst}");
+}
