@@ -39,7 +39,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let mut params = Params::default();
     params.run.time_step_s = a.time_step_s;
     println!(
-        "{:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>12} {:>10} {:>10} {:>10} {:>10} {:>10} {:>8}",
+        "{:>9} {:>9} {:>9} {:>7} {:>7} {:>10} {:>12} {:>10} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "radius_mm",
         "particles",
         "bonds",
@@ -49,9 +49,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         "ns/bond-step",
         "ns/part-st",
         "bonds%",
-        "contacts%",
+        "contact%",
         "gather%",
-        "other%",
+        "integr%",
+        "neigh%",
+        "breaks%",
         "rebuilds"
     );
     for &r in &a.radius_mm {
@@ -80,7 +82,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let per = 1e9 * wall / a.steps as f64;
             let pct = |x: f64| 100.0 * x / wall;
             println!(
-                "{:>9} {:>9} {:>9} {:>7} {:>7} {:>10.3} {:>12.2} {:>10.2} {:>10.1} {:>10.1} {:>10.1} {:>10.1} {:>8}",
+                "{:>9} {:>9} {:>9} {:>7} {:>7} {:>10.3} {:>12.2} {:>10.2} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8}",
                 r,
                 n_p,
                 n_b,
@@ -92,7 +94,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 pct(t.bonds),
                 pct(t.contacts),
                 pct(t.gather),
-                pct(t.integrate + t.neighbors + t.breaks),
+                pct(t.integrate),
+                pct(t.neighbors),
+                pct(t.breaks),
                 t.rebuilds
             );
         }

@@ -173,6 +173,10 @@ pub struct BeamTerms<T> {
     pub energy: T,
     /// Axial strain.
     pub strain: T,
+    /// Chord length L.
+    pub length: T,
+    /// Chord direction n.
+    pub direction: V3<T>,
     /// sin theta at i and j.
     pub bend_sin: [T; 2],
     /// cos theta at i and j.
@@ -213,6 +217,8 @@ pub fn beam_law<T: Real>(g: &BeamFrames<T>, l0: T, axial: T, bending: T, torsion
         torque_j,
         energy,
         strain: eps,
+        length: len,
+        direction: n,
         bend_sin: [b_i.length(), b_j.length()],
         bend_cos: [n.dot(g.e_i), n.dot(g.e_j)],
     }

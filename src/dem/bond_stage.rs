@@ -13,7 +13,7 @@ use glam::{DMat3, DVec3};
 use super::beam::{BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule};
 use super::hertz::{ContactCoefficients, contact_law};
 use super::incidence::PairForce;
-use super::lanes::{F4, Real, V3};
+use super::lanes::{F4, Lanes, V3, lanes};
 use super::state::Bonds;
 
 /// What the kernel reads.
@@ -56,88 +56,124 @@ pub struct ChunkResult {
 }
 
 impl BondStage<'_> {
-    /// Evaluates slots `first..first + out.len()` into `out`.
+    /// Evaluates slots `first..first + out.len()` into `out`, with the widest SIMD the CPU has.
     pub fn run_chunk(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
         #[cfg(target_arch = "x86_64")]
         {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
+                return unsafe { self.run_chunk_avx512(first, out) };
+            }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
                 return unsafe { self.run_chunk_avx2(first, out) };
             }
         }
-        self.run_chunk_portable(first, out)
+        self.chunk::<F4>(first, out)
     }
 
+    /// AVX2: four lanes in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn run_chunk_avx2(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
-        self.chunk(first, out)
+        self.chunk::<super::lanes::F4Avx>(first, out)
     }
 
-    fn run_chunk_portable(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
-        self.chunk(first, out)
+    /// AVX-512 VL: the same 256-bit code with 32 vector registers, fewer spills.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    fn run_chunk_avx512(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
+        self.chunk::<super::lanes::F4Avx>(first, out)
+    }
+
+    /// The portable path, for testing the SIMD ones against.
+    pub fn run_chunk_portable(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
+        self.chunk::<F4>(first, out)
     }
 
     #[inline(always)]
-    fn chunk(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
+    fn chunk<L: Lanes>(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
         let mut res = ChunkResult::default();
         let n = out.len();
+        // The unchecked loads in `group` rely on these bounds, checked once per chunk.
+        let b = self.bonds;
+        let np = self.x.len();
+        assert!(first + n <= b.len() && b.check_lengths());
+        assert!(
+            self.v.len() == np && self.w.len() == np && self.rot.len() == np && self.radius.len() == np
+        );
+        let ends_ok = b.i[first..first + n]
+            .iter()
+            .zip(&b.j[first..first + n])
+            .all(|(&i, &j)| (i as usize) < np && (j as usize) < np);
+        assert!(ends_ok, "bond end out of range");
         let mut k = 0;
         while k < n {
             let valid = (n - k).min(4);
-            let slots: [usize; 4] = std::array::from_fn(|l| first + k + l.min(valid - 1));
-            let group = self.group(slots, &mut res);
-            for (l, g) in group.iter().enumerate().take(valid) {
-                out[k + l] = *g;
-            }
+            let slots = lanes(|l| first + k + l.min(valid - 1));
+            let group = self.group::<L>(slots, valid, &mut res);
+            out[k..k + valid].copy_from_slice(&group[..valid]);
             k += 4;
         }
         res
     }
 
-    /// Four slots (lanes may repeat the last slot of a chunk; only `res` of distinct slots is
-    /// accumulated, see `chunk`).
+    /// Four slots; lanes from `valid` on repeat the last slot and are discarded.
     #[inline(always)]
-    fn group(&self, s: [usize; 4], res: &mut ChunkResult) -> [PairForce; 4] {
+    fn group<L: Lanes>(&self, s: [usize; 4], valid: usize, res: &mut ChunkResult) -> [PairForce; 4] {
         let b = self.bonds;
-        let ii = s.map(|k| b.i[k] as usize);
-        let jj = s.map(|k| b.j[k] as usize);
-        let col = |p: [usize; 4], c: usize| V3::pack(p.map(|q| self.rot[q].col(c)));
-        let rotate = |p: [usize; 4], v: V3<F4>| {
-            let (c0, c1, c2) = (col(p, 0), col(p, 1), col(p, 2));
-            c0.scale(v.x) + c1.scale(v.y) + c2.scale(v.z)
-        };
-        let axis = V3::pack(s.map(|k| b.axis[k]));
-        let normal = V3::pack(s.map(|k| b.normal[k]));
-        let xi_ = V3::pack(ii.map(|p| self.x[p]));
-        let xj_ = V3::pack(jj.map(|p| self.x[p]));
+        let ii = lanes(|l| at(&b.i, s[l]) as usize);
+        let jj = lanes(|l| at(&b.j, s[l]) as usize);
+        let axis: V3<L> = V3::pack(lanes(|l| at(&b.axis, s[l])));
+        let normal: V3<L> = V3::pack(lanes(|l| at(&b.normal, s[l])));
+        let (ei, yi) = rotate_pair(lanes(|l| at(&self.rot, ii[l])), axis, normal);
+        let (ej, yj) = rotate_pair(lanes(|l| at(&self.rot, jj[l])), axis, normal);
+        let xi: V3<L> = V3::pack(lanes(|l| at(&self.x, ii[l])));
+        let xj: V3<L> = V3::pack(lanes(|l| at(&self.x, jj[l])));
         let frames = BeamFrames {
-            chord: xj_ - xi_,
-            e_i: rotate(ii, axis),
-            y_i: rotate(ii, normal),
-            e_j: rotate(jj, axis),
-            y_j: rotate(jj, normal),
+            chord: xj - xi,
+            e_i: ei,
+            y_i: yi,
+            e_j: ej,
+            y_j: yj,
         };
-        let l0 = f4(|l| b.rest_length[s[l]]);
         let beam = beam_law(
             &frames,
-            l0,
-            f4(|l| b.stiffness[s[l]].axial),
-            f4(|l| b.stiffness[s[l]].bending),
-            f4(|l| b.stiffness[s[l]].torsion),
+            L::from_array(lanes(|l| at(&b.rest_length, s[l]))),
+            L::from_array(lanes(|l| at(&b.stiffness, s[l]).axial)),
+            L::from_array(lanes(|l| at(&b.stiffness, s[l]).bending)),
+            L::from_array(lanes(|l| at(&b.stiffness, s[l]).torsion)),
         );
 
-        // Breaking: a cheap bound first, the exact rule only for candidate lanes.
-        let was_broken: [bool; 4] = s.map(|k| b.broken[k]);
-        let mut beam_on = [false; 4];
-        for l in 0..4 {
-            if was_broken[l] || (l > 0 && s[l] == s[l - 1]) {
+        // Breaking: the rule's cheap upper bound (tan theta >= theta) in lanes; the exact rule,
+        // with its atan2, only for lanes the bound does not rule out.
+        let zero = L::splat(0.0);
+        let strain = if self.tension_only {
+            beam.strain.max(zero)
+        } else {
+            beam.strain
+        };
+        let a = strain / L::from_array(lanes(|l| at(&b.strain_threshold, s[l])));
+        let theta_th = L::from_array(lanes(|l| at(&b.bending_threshold, s[l])));
+        let tan = tan_bound(beam.bend_sin[0], beam.bend_cos[0])
+            .max(tan_bound(beam.bend_sin[1], beam.bend_cos[1]));
+        let bound = (a * a + tan / theta_th).to_array();
+        let was_broken: [bool; 4] = lanes(|l| at(&b.broken, s[l]));
+        let mut beam_on = [0.0; 4];
+        for l in 0..valid {
+            if was_broken[l] {
+                continue;
+            }
+            if bound[l] < 1.0 {
+                beam_on[l] = 1.0;
                 continue;
             }
             let r = lane(&beam, l);
-            let (eps_th, theta_th) = (b.strain_threshold[s[l]], b.bending_threshold[s[l]]);
+            let (eps_th, theta_th) = (at(&b.strain_threshold, s[l]), at(&b.bending_threshold, s[l]));
             match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
-                None => beam_on[l] = true,
+                None => beam_on[l] = 1.0,
                 Some(mode) => {
                     let (i, j) = (ii[l], jj[l]);
                     let power = r.force_j.dot(self.v[j] - self.v[i])
@@ -149,68 +185,97 @@ impl BondStage<'_> {
             }
         }
 
-        // Contact of the slot's pair.
-        let zero = F4::splat(0.0);
-        let ri = f4(|l| self.radius[ii[l]]);
-        let rj = f4(|l| self.radius[jj[l]]);
-        let len = frames.chord.length();
-        let overlap = ri + rj - len;
-        let allowed = F4(std::array::from_fn(|l| {
-            if self.bonded_contacts || was_broken[l] { 1.0 } else { 0.0 }
+        // Contact of the slot's pair, evaluated at zero overlap where there is none and masked.
+        let ri = L::from_array(lanes(|l| at(&self.radius, ii[l])));
+        let rj = L::from_array(lanes(|l| at(&self.radius, jj[l])));
+        let overlap = ri + rj - beam.length;
+        let allowed = L::from_array(lanes(|l| {
+            if l < valid && (self.bonded_contacts || was_broken[l]) { 1.0 } else { 0.0 }
         }));
-        // Active lanes: overlapping and allowed; others evaluate at zero overlap and are masked.
         let active = overlap.select_gt(zero, allowed, zero);
-        let xi = overlap.max(zero);
-        let n = frames.chord.scale(F4::splat(1.0) / len);
-        let half = F4::splat(0.5);
-        let arm_i = ri - half * xi;
-        let arm_j = rj - half * xi;
-        let vi = V3::pack(ii.map(|p| self.v[p]));
-        let vj = V3::pack(jj.map(|p| self.v[p]));
-        let wi = V3::pack(ii.map(|p| self.w[p]));
-        let wj = V3::pack(jj.map(|p| self.w[p]));
+        let xi_ = overlap.max(zero);
+        let n = beam.direction;
+        let half = L::splat(0.5);
+        let arm_i = ri - half * xi_;
+        let arm_j = rj - half * xi_;
+        let vi: V3<L> = V3::pack(lanes(|l| at(&self.v, ii[l])));
+        let vj: V3<L> = V3::pack(lanes(|l| at(&self.v, jj[l])));
+        let wi: V3<L> = V3::pack(lanes(|l| at(&self.w, ii[l])));
+        let wj: V3<L> = V3::pack(lanes(|l| at(&self.w, jj[l])));
         let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
-        let c = contact_law(n, xi, ri * rj / (ri + rj), v_rel, arm_i, arm_j, self.contact);
+        let c = contact_law(n, xi_, ri * rj / (ri + rj), v_rel, arm_i, arm_j, self.contact);
 
-        std::array::from_fn(|l| {
-            let mut pf = PairForce::default();
-            if beam_on[l] {
-                pf.force_j = beam.force_j.lane(l);
-                pf.torque[0] = beam.torque_i.lane(l);
-                pf.torque[1] = beam.torque_j.lane(l);
-            }
-            let distinct = l == 0 || s[l] != s[l - 1];
-            if active.0[l] > 0.5 {
-                pf.force_j += c.force_j.lane(l);
-                pf.torque[0] += c.torque_i.lane(l);
-                pf.torque[1] += c.torque_j.lane(l);
-                if distinct {
-                    res.contact_energy += c.energy.0[l];
-                    res.dissipation += c.dissipation.0[l];
-                    res.contacts += 1;
-                }
-            }
-            pf
+        // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
+        let on = L::from_array(beam_on);
+        let force = masked_sum(beam.force_j, on, c.force_j, active);
+        let t_i = masked_sum(beam.torque_i, on, c.torque_i, active);
+        let t_j = masked_sum(beam.torque_j, on, c.torque_j, active);
+        let (energy, power, act) = (
+            (c.energy * active).to_array(),
+            (c.dissipation * active).to_array(),
+            active.to_array(),
+        );
+        for l in 0..valid {
+            res.contact_energy += energy[l];
+            res.dissipation += power[l];
+            res.contacts += (act[l] > 0.5) as usize;
+        }
+        lanes(|l| PairForce {
+            force_j: force[l],
+            torque: [t_i[l], t_j[l]],
         })
     }
 }
 
-/// Four lanes from a function of the lane index.
-#[inline(always)]
-fn f4(f: impl Fn(usize) -> f64) -> F4 {
-    F4([f(0), f(1), f(2), f(3)])
-}
-
 /// Lane `l` of a four-bond evaluation as a scalar response.
 #[inline(always)]
-fn lane(t: &BeamTerms<F4>, l: usize) -> BeamResponse {
+fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
+    let v = |v: V3<L>| v.unpack()[l];
+    let x = |x: L| x.to_array()[l];
     BeamResponse {
-        force_j: t.force_j.lane(l),
-        torque_i: t.torque_i.lane(l),
-        torque_j: t.torque_j.lane(l),
-        energy: t.energy.0[l],
-        strain: t.strain.0[l],
-        bend_sin: [t.bend_sin[0].0[l], t.bend_sin[1].0[l]],
-        bend_cos: [t.bend_cos[0].0[l], t.bend_cos[1].0[l]],
+        force_j: v(t.force_j),
+        torque_i: v(t.torque_i),
+        torque_j: v(t.torque_j),
+        energy: x(t.energy),
+        strain: x(t.strain),
+        bend_sin: [x(t.bend_sin[0]), x(t.bend_sin[1])],
+        bend_cos: [x(t.bend_cos[0]), x(t.bend_cos[1])],
     }
+}
+
+/// The bond frame's x and y axes turned by four particles' rotation matrices.
+#[inline(always)]
+fn rotate_pair<L: Lanes>(rot: [DMat3; 4], axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
+    let c0: V3<L> = V3::pack(lanes(|l| rot[l].x_axis));
+    let c1: V3<L> = V3::pack(lanes(|l| rot[l].y_axis));
+    let c2: V3<L> = V3::pack(lanes(|l| rot[l].z_axis));
+    (
+        c0.scale(axis.x) + c1.scale(axis.y) + c2.scale(axis.z),
+        c0.scale(normal.x) + c1.scale(normal.y) + c2.scale(normal.z),
+    )
+}
+
+/// tan theta from (sin, cos) where theta < pi/2, infinite beyond: an upper bound of theta.
+#[inline(always)]
+fn tan_bound<L: Lanes>(sin: L, cos: L) -> L {
+    let zero = L::splat(0.0);
+    cos.select_gt(zero, sin / cos, L::splat(f64::INFINITY))
+}
+
+/// `a * ma + b * mb` per lane (masks 0 or 1), unpacked.
+#[inline(always)]
+fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> [DVec3; 4] {
+    (a.scale(ma) + b.scale(mb)).unpack()
+}
+
+/// `v[k]` without the bounds check, for the kernel's hot loads.
+///
+/// Callers ensure `k < v.len()`: `chunk` asserts, once per chunk, that every slot index is
+/// below the bond count, every bond end below the particle count, and every particle and bond
+/// array of its length.
+#[inline(always)]
+fn at<T: Copy>(v: &[T], k: usize) -> T {
+    debug_assert!(k < v.len());
+    // SAFETY: k < v.len(), see above.
+    unsafe { *v.get_unchecked(k) }
 }

@@ -84,8 +84,15 @@ impl Neg for F4 {
     type Output = F4;
     #[inline(always)]
     fn neg(self) -> F4 {
-        F4(self.0.map(|a| -a))
+        let a = self.0;
+        F4([-a[0], -a[1], -a[2], -a[3]])
     }
+}
+
+/// `[f(0), f(1), f(2), f(3)]`, always inlined (array `map` is not, in hot loops).
+#[inline(always)]
+pub fn lanes<T>(f: impl Fn(usize) -> T) -> [T; 4] {
+    [f(0), f(1), f(2), f(3)]
 }
 
 impl AddAssign for F4 {
@@ -115,7 +122,8 @@ impl Real for F4 {
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        F4(self.0.map(f64::sqrt))
+        let a = self.0;
+        F4([a[0].sqrt(), a[1].sqrt(), a[2].sqrt(), a[3].sqrt()])
     }
     #[inline(always)]
     fn min(self, o: Self) -> Self {
@@ -133,6 +141,25 @@ impl Real for F4 {
             if self.0[2] > rhs.0[2] { a.0[2] } else { b.0[2] },
             if self.0[3] > rhs.0[3] { a.0[3] } else { b.0[3] },
         ])
+    }
+}
+
+/// A pack of four lanes: [`F4`] everywhere, [`F4Avx`] in code compiled for AVX.
+pub trait Lanes: Real {
+    /// Packs four values.
+    fn from_array(a: [f64; 4]) -> Self;
+    /// Unpacks four values.
+    fn to_array(self) -> [f64; 4];
+}
+
+impl Lanes for F4 {
+    #[inline(always)]
+    fn from_array(a: [f64; 4]) -> Self {
+        F4(a)
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        self.0
     }
 }
 
@@ -235,21 +262,120 @@ impl From<V3<f64>> for DVec3 {
     }
 }
 
-impl V3<F4> {
+impl<L: Lanes> V3<L> {
     /// Packs four vectors, one per lane.
     #[inline(always)]
     pub fn pack(v: [DVec3; 4]) -> Self {
         Self {
-            x: F4([v[0].x, v[1].x, v[2].x, v[3].x]),
-            y: F4([v[0].y, v[1].y, v[2].y, v[3].y]),
-            z: F4([v[0].z, v[1].z, v[2].z, v[3].z]),
+            x: L::from_array([v[0].x, v[1].x, v[2].x, v[3].x]),
+            y: L::from_array([v[0].y, v[1].y, v[2].y, v[3].y]),
+            z: L::from_array([v[0].z, v[1].z, v[2].z, v[3].z]),
         }
     }
 
-    /// Lane `k` as a vector.
+    /// The four vectors, one per lane.
     #[inline(always)]
-    pub fn lane(&self, k: usize) -> DVec3 {
-        DVec3::new(self.x.0[k], self.y.0[k], self.z.0[k])
+    pub fn unpack(self) -> [DVec3; 4] {
+        let (x, y, z) = (self.x.to_array(), self.y.to_array(), self.z.to_array());
+        lanes(|l| DVec3::new(x[l], y[l], z[l]))
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub use avx::F4Avx;
+
+/// Four lanes in one AVX register. Only code compiled with the `avx` target feature may use
+/// it (the step kernels check the CPU at run time); every operation is the IEEE operation of
+/// the scalar path: `min`/`max`/`select_gt` follow the `if a < b { a } else { b }` forms
+/// exactly, NaN and signed zeros included.
+#[cfg(target_arch = "x86_64")]
+mod avx {
+    use std::arch::x86_64::*;
+    use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+
+    use super::{Lanes, Real};
+
+    /// Four f64 lanes in a `__m256d`.
+    #[derive(Clone, Copy)]
+    pub struct F4Avx(__m256d);
+
+    macro_rules! op {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for F4Avx {
+                type Output = F4Avx;
+                #[inline(always)]
+                fn $f(self, o: F4Avx) -> F4Avx {
+                    // SAFETY: F4Avx is only used in functions compiled with AVX enabled.
+                    F4Avx(unsafe { $intr(self.0, o.0) })
+                }
+            }
+        };
+    }
+    op!(Add, add, _mm256_add_pd);
+    op!(Sub, sub, _mm256_sub_pd);
+    op!(Mul, mul, _mm256_mul_pd);
+    op!(Div, div, _mm256_div_pd);
+
+    impl Neg for F4Avx {
+        type Output = F4Avx;
+        #[inline(always)]
+        fn neg(self) -> F4Avx {
+            // SAFETY: as above. Flipping the sign bit is what scalar negation does.
+            F4Avx(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+
+    impl AddAssign for F4Avx {
+        #[inline(always)]
+        fn add_assign(&mut self, o: F4Avx) {
+            *self = *self + o;
+        }
+    }
+
+    impl Real for F4Avx {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: as above.
+            F4Avx(unsafe { _mm256_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: as above.
+            F4Avx(unsafe { _mm256_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            // SAFETY: as above. MINPD returns the second operand unless the first is smaller.
+            F4Avx(unsafe { _mm256_min_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            // SAFETY: as above. MAXPD returns the second operand unless the first is larger.
+            F4Avx(unsafe { _mm256_max_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self {
+            // SAFETY: as above. GT_OQ is false for NaN, like the scalar `>`.
+            F4Avx(unsafe {
+                let m = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, rhs.0);
+                _mm256_blendv_pd(b.0, a.0, m)
+            })
+        }
+    }
+
+    impl Lanes for F4Avx {
+        #[inline(always)]
+        fn from_array(a: [f64; 4]) -> Self {
+            // SAFETY: as above; unaligned load of four f64.
+            F4Avx(unsafe { _mm256_loadu_pd(a.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut a = [0.0; 4];
+            // SAFETY: as above; unaligned store of four f64.
+            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
+        }
     }
 }
 
@@ -269,10 +395,11 @@ mod tests {
             assert_eq!(fa.min(fb).0[k], a[k].min(b[k]));
             assert_eq!(fa.select_gt(fb, fa, fb).0[k], if a[k] > b[k] { a[k] } else { b[k] });
         }
-        let u = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
-        let w = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
+        let u: V3<F4> = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
+        let w: V3<F4> = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
+        let (uu, ww, cc) = (u.unpack(), w.unpack(), u.cross(w).unpack());
         for k in 0..4 {
-            assert_eq!(u.cross(w).lane(k), u.lane(k).cross(w.lane(k)));
+            assert_eq!(cc[k], uu[k].cross(ww[k]));
         }
     }
 }

@@ -113,6 +113,25 @@ impl Bonds {
         self.i.is_empty()
     }
 
+    /// True when every per-bond array has one entry per slot.
+    pub fn check_lengths(&self) -> bool {
+        let n = self.len();
+        [
+            self.j.len(),
+            self.id.len(),
+            self.rest_length.len(),
+            self.stiffness.len(),
+            self.axis.len(),
+            self.normal.len(),
+            self.strain_threshold.len(),
+            self.bending_threshold.len(),
+            self.label.len(),
+            self.broken.len(),
+        ]
+        .iter()
+        .all(|&m| m == n)
+    }
+
     /// Appends a bond at the current positions: its frame is the current chord direction.
     #[allow(clippy::too_many_arguments)]
     pub fn push(
