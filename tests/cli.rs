@@ -265,7 +265,7 @@ fn impact_writes_five_consistent_files() {
         assert_rel(sim_time, 200e-6, 1e-6, "simulated time at max_time");
     } else {
         // Quiet: 50 us without a break after first contact, well before the 200 us bound.
-        assert!(sim_time >= 50e-6 && sim_time < 200e-6, "{sim_time}");
+        assert!((50e-6..200e-6).contains(&sim_time), "{sim_time}");
     }
     assert!(broken <= n_bonds);
     assert!(n_fragments >= 1 && n_fragments <= n_particles);
@@ -739,7 +739,10 @@ fn malformed_orientation() {
 fn negative_energy() {
     // Separate or attached, the value reaches the energy check.
     for k in ["-1", "0", "NaN"] {
-        for args in [vec!["--energy-j".to_string(), k.to_string()], vec![format!("--energy-j={k}")]] {
+        for args in [
+            vec!["--energy-j".to_string(), k.to_string()],
+            vec![format!("--energy-j={k}")],
+        ] {
             let args: Vec<&str> = args.iter().map(String::as_str).collect();
             let err = bad_impact(&args);
             assert!(err.contains("collision energy"), "{k}: {err}");

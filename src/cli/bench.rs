@@ -59,7 +59,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     for &r in &a.radius_mm {
         let sample = hcp_sphere(r * 1e-3, params.elements.diameter_m, DQuat::IDENTITY)?;
         for &threads in &a.threads {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
             let (wall, t, n_p, n_b) = pool.install(|| -> anyhow::Result<_> {
                 let mut imp = Impact::prepare(
                     &sample,
@@ -77,7 +79,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     imp.sim.step();
                 }
                 let wall = start.elapsed().as_secs_f64();
-                Ok((wall, imp.sim.timers, imp.sim.particles.len(), imp.sim.n_bonds_initial))
+                Ok((
+                    wall,
+                    imp.sim.timers,
+                    imp.sim.particles.len(),
+                    imp.sim.n_bonds_initial,
+                ))
             })?;
             let per = 1e9 * wall / a.steps as f64;
             let pct = |x: f64| 100.0 * x / wall;

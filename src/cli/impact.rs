@@ -171,8 +171,10 @@ fn progress_bar(max_time_s: f64) -> ProgressBar {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] t = {pos} ns / {len} ns  {msg}")
-            .expect("valid template"),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] t = {pos} ns / {len} ns  {msg}",
+        )
+        .expect("valid template"),
     );
     bar
 }

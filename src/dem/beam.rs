@@ -186,7 +186,13 @@ pub struct BeamTerms<T> {
 /// The beam law of the module doc, for one bond or for four in lanes: `axial` = E_b A,
 /// `bending` = k_b = 2 E_b I_b / L0, `torsion` = G_b J / L0.
 #[inline(always)]
-pub fn beam_law<T: Real>(g: &BeamFrames<T>, l0: T, axial: T, bending: T, torsion: T) -> BeamTerms<T> {
+pub fn beam_law<T: Real>(
+    g: &BeamFrames<T>,
+    l0: T,
+    axial: T,
+    bending: T,
+    torsion: T,
+) -> BeamTerms<T> {
     let len = g.chord.length();
     let n = g.chord.scale(T::splat(1.0) / len);
     let eps = (len - l0) / l0;
@@ -204,8 +210,10 @@ pub fn beam_law<T: Real>(g: &BeamFrames<T>, l0: T, axial: T, bending: T, torsion
 
     let force_j = -(n.scale(axial * eps) + q_perp.scale(T::splat(1.0) / len));
     let yi_yj = g.y_i.dot(g.y_j);
-    let torque_i = -(g.e_i.cross(g_i.cross(n)) + (g.y_j.scale(n.dot(g.y_i)) - n.scale(yi_yj)).scale(h));
-    let torque_j = -(g.e_j.cross(g_j.cross(n)) + (n.scale(yi_yj) - g.y_i.scale(n.dot(g.y_j))).scale(h));
+    let torque_i =
+        -(g.e_i.cross(g_i.cross(n)) + (g.y_j.scale(n.dot(g.y_i)) - n.scale(yi_yj)).scale(h));
+    let torque_j =
+        -(g.e_j.cross(g_j.cross(n)) + (n.scale(yi_yj) - g.y_i.scale(n.dot(g.y_j))).scale(h));
 
     let half = T::splat(0.5);
     let energy = half * axial * l0 * eps * eps
@@ -320,12 +328,22 @@ mod tests {
         for axis in 0..3 {
             let mut dx = DVec3::ZERO;
             dx[axis] = h;
-            let up = State { xj: s.xj + dx, ..deformed() };
-            let dn = State { xj: s.xj - dx, ..deformed() };
+            let up = State {
+                xj: s.xj + dx,
+                ..deformed()
+            };
+            let dn = State {
+                xj: s.xj - dx,
+                ..deformed()
+            };
             let du = beam_bond(&geom(&up), l0, &k).energy - beam_bond(&geom(&dn), l0, &k).energy;
             let fd = -du / (2.0 * h);
             let scale = r.force_j.length();
-            assert!((fd - r.force_j[axis]).abs() < 1e-6 * scale, "F_j[{axis}] {fd} vs {}", r.force_j[axis]);
+            assert!(
+                (fd - r.force_j[axis]).abs() < 1e-6 * scale,
+                "F_j[{axis}] {fd} vs {}",
+                r.force_j[axis]
+            );
         }
     }
 
@@ -343,17 +361,29 @@ mod tests {
             for end in 0..2 {
                 let (up, dn) = if end == 0 {
                     (
-                        State { qi: rot(1.0) * s.qi, ..deformed() },
-                        State { qi: rot(-1.0) * s.qi, ..deformed() },
+                        State {
+                            qi: rot(1.0) * s.qi,
+                            ..deformed()
+                        },
+                        State {
+                            qi: rot(-1.0) * s.qi,
+                            ..deformed()
+                        },
                     )
                 } else {
                     (
-                        State { qj: rot(1.0) * s.qj, ..deformed() },
-                        State { qj: rot(-1.0) * s.qj, ..deformed() },
+                        State {
+                            qj: rot(1.0) * s.qj,
+                            ..deformed()
+                        },
+                        State {
+                            qj: rot(-1.0) * s.qj,
+                            ..deformed()
+                        },
                     )
                 };
-                let du = beam_bond(&geom(&up), l0, &k).energy
-                    - beam_bond(&geom(&dn), l0, &k).energy;
+                let du =
+                    beam_bond(&geom(&up), l0, &k).energy - beam_bond(&geom(&dn), l0, &k).energy;
                 let fd = -du / (2.0 * h);
                 let t = if end == 0 { r.torque_i } else { r.torque_j };
                 assert!(
@@ -391,7 +421,11 @@ mod tests {
         };
         let r = beam_bond(&geom(&s), l, &k);
         let f_expect = 6.0 * e * ib * phi / (l * l);
-        assert!((r.force_j.y - f_expect).abs() < 1e-4 * f_expect, "{} vs {f_expect}", r.force_j.y);
+        assert!(
+            (r.force_j.y - f_expect).abs() < 1e-4 * f_expect,
+            "{} vs {f_expect}",
+            r.force_j.y
+        );
         assert!((r.torque_i.z + 4.0 * e * ib * phi / l).abs() < 1e-4 * 4.0 * e * ib * phi / l);
         assert!((r.torque_j.z + 2.0 * e * ib * phi / l).abs() < 1e-4 * 2.0 * e * ib * phi / l);
         assert!((r.bending_angle() - phi).abs() < 1e-12);
@@ -410,11 +444,23 @@ mod tests {
         for (frac, mode) in [(0.9, BreakMode::Axial), (0.3, BreakMode::Bending)] {
             let eps = -eps_th * frac;
             let theta = theta_th * (1.0 - frac * frac);
-            assert_eq!(breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, false), Some(mode));
-            assert_eq!(breaking_rule(&at(eps, theta * 0.999999), eps_th, theta_th, false), None);
+            assert_eq!(
+                breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, false),
+                Some(mode)
+            );
+            assert_eq!(
+                breaking_rule(&at(eps, theta * 0.999999), eps_th, theta_th, false),
+                None
+            );
             // In compression with tension_only, only bending counts.
-            assert_eq!(breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, true), None);
+            assert_eq!(
+                breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, true),
+                None
+            );
         }
-        assert_eq!(breaking_rule(&at(0.0, 2.0), eps_th, theta_th, false), Some(BreakMode::Bending));
+        assert_eq!(
+            breaking_rule(&at(0.0, 2.0), eps_th, theta_th, false),
+            Some(BreakMode::Bending)
+        );
     }
 }

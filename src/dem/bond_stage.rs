@@ -102,7 +102,10 @@ impl BondStage<'_> {
         let np = self.x.len();
         assert!(first + n <= b.len() && b.check_lengths());
         assert!(
-            self.v.len() == np && self.w.len() == np && self.rot.len() == np && self.radius.len() == np
+            self.v.len() == np
+                && self.w.len() == np
+                && self.rot.len() == np
+                && self.radius.len() == np
         );
         let ends_ok = b.i[first..first + n]
             .iter()
@@ -122,16 +125,21 @@ impl BondStage<'_> {
 
     /// Four slots; lanes from `valid` on repeat the last slot and are discarded.
     #[inline(always)]
-    fn group<L: Lanes>(&self, s: [usize; 4], valid: usize, res: &mut ChunkResult) -> [PairForce; 4] {
+    fn group<L: Lanes>(
+        &self,
+        s: [usize; 4],
+        valid: usize,
+        res: &mut ChunkResult,
+    ) -> [PairForce; 4] {
         let b = self.bonds;
         let ii = lanes(|l| at(&b.i, s[l]) as usize);
         let jj = lanes(|l| at(&b.j, s[l]) as usize);
         let axis: V3<L> = V3::pack(lanes(|l| at(&b.axis, s[l])));
         let normal: V3<L> = V3::pack(lanes(|l| at(&b.normal, s[l])));
-        let (ei, yi) = rotate_pair(lanes(|l| at(&self.rot, ii[l])), axis, normal);
-        let (ej, yj) = rotate_pair(lanes(|l| at(&self.rot, jj[l])), axis, normal);
-        let xi: V3<L> = V3::pack(lanes(|l| at(&self.x, ii[l])));
-        let xj: V3<L> = V3::pack(lanes(|l| at(&self.x, jj[l])));
+        let (ei, yi) = rotate_pair(lanes(|l| at(self.rot, ii[l])), axis, normal);
+        let (ej, yj) = rotate_pair(lanes(|l| at(self.rot, jj[l])), axis, normal);
+        let xi: V3<L> = V3::pack(lanes(|l| at(self.x, ii[l])));
+        let xj: V3<L> = V3::pack(lanes(|l| at(self.x, jj[l])));
         let frames = BeamFrames {
             chord: xj - xi,
             e_i: ei,
@@ -171,7 +179,10 @@ impl BondStage<'_> {
                 continue;
             }
             let r = lane(&beam, l);
-            let (eps_th, theta_th) = (at(&b.strain_threshold, s[l]), at(&b.bending_threshold, s[l]));
+            let (eps_th, theta_th) = (
+                at(&b.strain_threshold, s[l]),
+                at(&b.bending_threshold, s[l]),
+            );
             match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
                 None => beam_on[l] = 1.0,
                 Some(mode) => {
@@ -186,11 +197,15 @@ impl BondStage<'_> {
         }
 
         // Contact of the slot's pair, evaluated at zero overlap where there is none and masked.
-        let ri = L::from_array(lanes(|l| at(&self.radius, ii[l])));
-        let rj = L::from_array(lanes(|l| at(&self.radius, jj[l])));
+        let ri = L::from_array(lanes(|l| at(self.radius, ii[l])));
+        let rj = L::from_array(lanes(|l| at(self.radius, jj[l])));
         let overlap = ri + rj - beam.length;
         let allowed = L::from_array(lanes(|l| {
-            if l < valid && (self.bonded_contacts || was_broken[l]) { 1.0 } else { 0.0 }
+            if l < valid && (self.bonded_contacts || was_broken[l]) {
+                1.0
+            } else {
+                0.0
+            }
         }));
         let active = overlap.select_gt(zero, allowed, zero);
         let xi_ = overlap.max(zero);
@@ -198,12 +213,20 @@ impl BondStage<'_> {
         let half = L::splat(0.5);
         let arm_i = ri - half * xi_;
         let arm_j = rj - half * xi_;
-        let vi: V3<L> = V3::pack(lanes(|l| at(&self.v, ii[l])));
-        let vj: V3<L> = V3::pack(lanes(|l| at(&self.v, jj[l])));
-        let wi: V3<L> = V3::pack(lanes(|l| at(&self.w, ii[l])));
-        let wj: V3<L> = V3::pack(lanes(|l| at(&self.w, jj[l])));
+        let vi: V3<L> = V3::pack(lanes(|l| at(self.v, ii[l])));
+        let vj: V3<L> = V3::pack(lanes(|l| at(self.v, jj[l])));
+        let wi: V3<L> = V3::pack(lanes(|l| at(self.w, ii[l])));
+        let wj: V3<L> = V3::pack(lanes(|l| at(self.w, jj[l])));
         let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
-        let c = contact_law(n, xi_, ri * rj / (ri + rj), v_rel, arm_i, arm_j, self.contact);
+        let c = contact_law(
+            n,
+            xi_,
+            ri * rj / (ri + rj),
+            v_rel,
+            arm_i,
+            arm_j,
+            self.contact,
+        );
 
         // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
         let on = L::from_array(beam_on);
@@ -278,4 +301,115 @@ fn at<T: Copy>(v: &[T], k: usize) -> T {
     debug_assert!(k < v.len());
     // SAFETY: k < v.len(), see above.
     unsafe { *v.get_unchecked(k) }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::DQuat;
+
+    use super::*;
+    use crate::dem::Simulation;
+    use crate::params::Params;
+    use crate::sample::crystalline::hcp_sphere;
+
+    /// A deformed, spinning, partly overlapping hcp ball with some slots broken.
+    fn scene() -> (Simulation, ContactCoefficients) {
+        let s = hcp_sphere(1.6e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
+        let mut sim = Simulation::new(&s, &Params::default(), 9).unwrap();
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let p = &mut sim.particles;
+        for a in 0..p.len() {
+            p.x[a] += 2e-5 * DVec3::new(rnd(), rnd(), rnd());
+            p.v[a] = DVec3::new(rnd(), rnd(), rnd());
+            p.w[a] = 1e3 * DVec3::new(rnd(), rnd(), rnd());
+            p.q[a] = DQuat::from_scaled_axis(0.05 * DVec3::new(rnd(), rnd(), rnd()));
+            p.rot[a] = DMat3::from_quat(p.q[a]);
+        }
+        for k in (0..sim.bonds.len()).step_by(7) {
+            sim.bonds.broken[k] = true;
+        }
+        let c = ContactCoefficients::new(3e9, 0.2, 3e9, 0.2, 1e-4, 1e-4, 1.0);
+        (sim, c)
+    }
+
+    #[test]
+    fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
+        let (sim, c) = scene();
+        let p = &sim.particles;
+        for bonded_contacts in [true, false] {
+            let stage = BondStage {
+                x: &p.x,
+                v: &p.v,
+                w: &p.w,
+                rot: &p.rot,
+                radius: &p.radius,
+                bonds: &sim.bonds,
+                contact: &c,
+                bonded_contacts,
+                tension_only: false,
+                dt: 1e-8,
+            };
+            // An odd length exercises the padded last group.
+            let n = sim.bonds.len() - 3;
+            let mut fast = vec![PairForce::default(); n];
+            let mut portable = vec![PairForce::default(); n];
+            let rf = stage.run_chunk(0, &mut fast);
+            let rp = stage.run_chunk_portable(0, &mut portable);
+            assert_eq!(fast, portable);
+            assert_eq!(rf.broke, rp.broke);
+            assert_eq!(rf.released.to_bits(), rp.released.to_bits());
+            assert_eq!(rf.dissipation.to_bits(), rp.dissipation.to_bits());
+            assert!(
+                rf.contacts > 0 && !rf.broke.is_empty(),
+                "the scene must exercise contacts and breaks"
+            );
+
+            // Against the scalar laws, slot by slot.
+            let b = &sim.bonds;
+            for (k, got) in fast.iter().enumerate() {
+                let (i, j) = (b.i[k] as usize, b.j[k] as usize);
+                let g = b.geometry(k, &p.x, &p.rot);
+                let beam = crate::dem::beam::beam_bond(&g, b.rest_length[k], &b.stiffness[k]);
+                let broke_now = rf.broke.iter().any(|&(s, _)| s as usize == k);
+                let mut want = PairForce::default();
+                if !b.broken[k] && !broke_now {
+                    want.force_j = beam.force_j;
+                    want.torque = [beam.torque_i, beam.torque_j];
+                }
+                let body = |a: usize| crate::dem::hertz::Body {
+                    x: p.x[a],
+                    v: p.v[a],
+                    w: p.w[a],
+                    r: p.radius[a],
+                };
+                if bonded_contacts || b.broken[k] {
+                    if let Some(r) = crate::dem::hertz::hertz_contact(&body(i), &body(j), &c) {
+                        want.force_j += r.force_j;
+                        want.torque[0] += r.torque_i;
+                        want.torque[1] += r.torque_j;
+                    }
+                }
+                let close = |a: DVec3, b: DVec3| {
+                    (a - b).length() <= 1e-12 * (a.length() + b.length() + 1e-30)
+                };
+                assert!(
+                    close(got.force_j, want.force_j),
+                    "slot {k}: {:?} vs {:?}",
+                    fast[k],
+                    want
+                );
+                assert!(
+                    close(fast[k].torque[0], want.torque[0])
+                        && close(fast[k].torque[1], want.torque[1]),
+                    "slot {k}"
+                );
+            }
+        }
+    }
 }

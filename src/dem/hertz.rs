@@ -187,7 +187,12 @@ mod tests {
     }
 
     fn body(x: DVec3, v: DVec3, w: DVec3) -> Body {
-        Body { x, v, w, r: 0.25e-3 }
+        Body {
+            x,
+            v,
+            w,
+            r: 0.25e-3,
+        }
     }
 
     #[test]
@@ -199,7 +204,11 @@ mod tests {
 
     #[test]
     fn normal_force_is_minus_energy_gradient() {
-        let c = ContactCoefficients { gamma_n: 0.0, gamma_t: 0.0, ..coeff() };
+        let c = ContactCoefficients {
+            gamma_n: 0.0,
+            gamma_t: 0.0,
+            ..coeff()
+        };
         let at = |dx: f64| {
             let a = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
             let b = body(DVec3::new(0.49e-3 + dx, 0.0, 0.0), DVec3::ZERO, DVec3::ZERO);
@@ -213,8 +222,16 @@ mod tests {
 
     #[test]
     fn momentum_and_angular_momentum_balance() {
-        let a = body(DVec3::ZERO, DVec3::new(1.0, 2.0, 0.0), DVec3::new(100.0, 0.0, 30.0));
-        let b = body(DVec3::new(0.3e-3, 0.3e-3, 0.1e-3), DVec3::new(-1.0, 0.5, 3.0), DVec3::new(0.0, -50.0, 20.0));
+        let a = body(
+            DVec3::ZERO,
+            DVec3::new(1.0, 2.0, 0.0),
+            DVec3::new(100.0, 0.0, 30.0),
+        );
+        let b = body(
+            DVec3::new(0.3e-3, 0.3e-3, 0.1e-3),
+            DVec3::new(-1.0, 0.5, 3.0),
+            DVec3::new(0.0, -50.0, 20.0),
+        );
         let r = hertz_contact(&a, &b, &coeff()).unwrap();
         // Forces -F on a, +F on b; total torque about the origin must vanish.
         let total = r.torque_i + r.torque_j + (b.x - a.x).cross(r.force_j);
@@ -226,9 +243,16 @@ mod tests {
 
     #[test]
     fn friction_is_capped_by_coulomb() {
-        let c = ContactCoefficients { gamma_t: 1e6, ..coeff() };
+        let c = ContactCoefficients {
+            gamma_t: 1e6,
+            ..coeff()
+        };
         let a = body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO);
-        let b = body(DVec3::new(0.49e-3, 0.0, 0.0), DVec3::new(0.0, 5.0, 0.0), DVec3::ZERO);
+        let b = body(
+            DVec3::new(0.49e-3, 0.0, 0.0),
+            DVec3::new(0.0, 5.0, 0.0),
+            DVec3::ZERO,
+        );
         let r = hertz_contact(&a, &b, &c).unwrap();
         let ft = r.force_j.y.abs();
         assert!((ft - c.friction * r.normal_force).abs() < 1e-12 * ft);

@@ -79,11 +79,20 @@ mod tests {
     fn gather_applies_action_reaction() {
         let inc = Incidence::build(3, &[0, 1], &[1, 2]);
         let buf = [
-            PairForce { force_j: DVec3::X, torque: [DVec3::Y, DVec3::Z] },
-            PairForce { force_j: DVec3::Y, torque: [DVec3::X, DVec3::Z] },
+            PairForce {
+                force_j: DVec3::X,
+                torque: [DVec3::Y, DVec3::Z],
+            },
+            PairForce {
+                force_j: DVec3::Y,
+                torque: [DVec3::X, DVec3::Z],
+            },
         ];
         assert_eq!(inc.gather(0, &buf), (-DVec3::X, DVec3::Y));
-        assert_eq!(inc.gather(1, &buf), (DVec3::X - DVec3::Y, DVec3::Z + DVec3::X));
+        assert_eq!(
+            inc.gather(1, &buf),
+            (DVec3::X - DVec3::Y, DVec3::Z + DVec3::X)
+        );
         assert_eq!(inc.gather(2, &buf), (DVec3::Y, DVec3::Z));
         assert_eq!(inc.pairs_of(1).collect::<Vec<_>>(), vec![0, 1]);
     }

@@ -58,7 +58,8 @@ mod tests {
     fn harmonic_oscillator_energy_is_bounded_and_second_order() {
         // x'' = -x, one period: the phase error of velocity Verlet is O(dt^2).
         let run = |dt: f64| {
-            let (mut x, mut v, mut w, mut q) = (DVec3::X, DVec3::ZERO, DVec3::ZERO, DQuat::IDENTITY);
+            let (mut x, mut v, mut w, mut q) =
+                (DVec3::X, DVec3::ZERO, DVec3::ZERO, DQuat::IDENTITY);
             let steps = (2.0 * std::f64::consts::PI / dt).round() as usize;
             let mut f = -x;
             let mut worst: f64 = 0.0;
@@ -69,7 +70,9 @@ mod tests {
                 half_kick(&mut v, &mut w, f, DVec3::ZERO, 1.0, 1.0, dt / 2.0);
                 worst = worst.max((0.5 * (x.length_squared() + v.length_squared()) - 0.5).abs());
             }
-            (x - DVec3::X * (steps as f64 * dt).cos()).length().max(worst)
+            (x - DVec3::X * (steps as f64 * dt).cos())
+                .length()
+                .max(worst)
         };
         let (e1, e2) = (run(0.02), run(0.01));
         assert!(e1 < 1e-3, "{e1}");

@@ -393,7 +393,10 @@ mod tests {
             assert_eq!((fa / fb).0[k], a[k] / b[k]);
             assert_eq!(fa.sqrt().0[k].to_bits(), a[k].sqrt().to_bits());
             assert_eq!(fa.min(fb).0[k], a[k].min(b[k]));
-            assert_eq!(fa.select_gt(fb, fa, fb).0[k], if a[k] > b[k] { a[k] } else { b[k] });
+            assert_eq!(
+                fa.select_gt(fb, fa, fb).0[k],
+                if a[k] > b[k] { a[k] } else { b[k] }
+            );
         }
         let u: V3<F4> = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
         let w: V3<F4> = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);

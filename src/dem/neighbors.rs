@@ -12,26 +12,129 @@ use rustc_hash::FxHashMap;
 
 use super::incidence::Incidence;
 
-/// A uniform grid of cubic cells holding particle indices.
+/// A uniform grid of cubic cells holding particle indices, sorted by cell.
+///
+/// Compact clouds use a dense array of cells over their bounding box; sparse ones (fragments
+/// flying apart, more than [`DENSE_CELLS_PER_POINT`] cells per point) a hash map of the
+/// occupied cells. Either way a cell's points are in ascending index order.
 #[derive(Debug, Clone)]
 pub struct CellGrid {
     cell: f64,
-    cells: FxHashMap<(i64, i64, i64), Vec<u32>>,
+    lo: (i64, i64, i64),
+    dims: (i64, i64, i64),
+    /// Points ordered by cell.
+    entries: Vec<u32>,
+    cells: Cells,
 }
+
+#[derive(Debug, Clone)]
+enum Cells {
+    /// Start of each cell's run in `entries` (one extra at the end).
+    Dense(Vec<u32>),
+    /// Occupied cells: (start, end) of their run.
+    Sparse(FxHashMap<(i64, i64, i64), (u32, u32)>),
+}
+
+/// Above this many bounding-box cells per point the grid is stored sparse.
+pub const DENSE_CELLS_PER_POINT: i64 = 8;
 
 impl CellGrid {
     /// Bins `points` into cells of side `cell` (m, > 0).
     pub fn new(points: &[DVec3], cell: f64) -> Self {
-        let mut cells: FxHashMap<(i64, i64, i64), Vec<u32>> = FxHashMap::default();
-        for (k, p) in points.iter().enumerate() {
-            cells.entry(Self::key(*p, cell)).or_default().push(k as u32);
+        let keys: Vec<(i64, i64, i64)> = points.iter().map(|p| Self::key(*p, cell)).collect();
+        let (mut lo, mut hi) = (
+            (i64::MAX, i64::MAX, i64::MAX),
+            (i64::MIN, i64::MIN, i64::MIN),
+        );
+        for k in &keys {
+            lo = (lo.0.min(k.0), lo.1.min(k.1), lo.2.min(k.2));
+            hi = (hi.0.max(k.0), hi.1.max(k.1), hi.2.max(k.2));
         }
-        Self { cell, cells }
+        if keys.is_empty() {
+            (lo, hi) = ((0, 0, 0), (0, 0, 0));
+        }
+        let dims = (hi.0 - lo.0 + 1, hi.1 - lo.1 + 1, hi.2 - lo.2 + 1);
+        let n_cells = dims.0.saturating_mul(dims.1).saturating_mul(dims.2);
+        let dense_limit = DENSE_CELLS_PER_POINT * points.len() as i64 + 1024;
+        let linear = |k: (i64, i64, i64)| {
+            (((k.0 - lo.0) * dims.1 + (k.1 - lo.1)) * dims.2 + (k.2 - lo.2)) as usize
+        };
+        if n_cells <= dense_limit {
+            // Counting sort by linear cell index (stable: ascending point index within a cell).
+            let mut offsets = vec![0u32; n_cells as usize + 1];
+            for k in &keys {
+                offsets[linear(*k) + 1] += 1;
+            }
+            for c in 0..n_cells as usize {
+                offsets[c + 1] += offsets[c];
+            }
+            let mut cursor = offsets.clone();
+            let mut entries = vec![0u32; points.len()];
+            for (p, k) in keys.iter().enumerate() {
+                let c = linear(*k);
+                entries[cursor[c] as usize] = p as u32;
+                cursor[c] += 1;
+            }
+            Self {
+                cell,
+                lo,
+                dims,
+                entries,
+                cells: Cells::Dense(offsets),
+            }
+        } else {
+            let mut order: Vec<u32> = (0..points.len() as u32).collect();
+            order.sort_unstable_by_key(|&p| (keys[p as usize], p));
+            let mut map = FxHashMap::default();
+            let mut start = 0;
+            while start < order.len() {
+                let k = keys[order[start] as usize];
+                let mut end = start + 1;
+                while end < order.len() && keys[order[end] as usize] == k {
+                    end += 1;
+                }
+                map.insert(k, (start as u32, end as u32));
+                start = end;
+            }
+            Self {
+                cell,
+                lo,
+                dims,
+                entries: order,
+                cells: Cells::Sparse(map),
+            }
+        }
     }
 
     fn key(p: DVec3, cell: f64) -> (i64, i64, i64) {
         let c = (p / cell).floor();
         (c.x as i64, c.y as i64, c.z as i64)
+    }
+
+    /// The points binned in cell `k`.
+    #[inline]
+    fn cell_points(&self, k: (i64, i64, i64)) -> &[u32] {
+        let (start, end) = match &self.cells {
+            Cells::Dense(offsets) => {
+                let (x, y, z) = (k.0 - self.lo.0, k.1 - self.lo.1, k.2 - self.lo.2);
+                if x < 0
+                    || y < 0
+                    || z < 0
+                    || x >= self.dims.0
+                    || y >= self.dims.1
+                    || z >= self.dims.2
+                {
+                    return &[];
+                }
+                let c = ((x * self.dims.1 + y) * self.dims.2 + z) as usize;
+                (offsets[c], offsets[c + 1])
+            }
+            Cells::Sparse(map) => match map.get(&k) {
+                Some(&range) => range,
+                None => return &[],
+            },
+        };
+        &self.entries[start as usize..end as usize]
     }
 
     /// Calls `visit(j)` for every binned point in the 27 cells around `p`, cells in a fixed order.
@@ -40,9 +143,9 @@ impl CellGrid {
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    if let Some(list) = self.cells.get(&(cx + dx, cy + dy, cz + dz)) {
-                        list.iter().for_each(|&j| visit(j));
-                    }
+                    self.cell_points((cx + dx, cy + dy, cz + dz))
+                        .iter()
+                        .for_each(|&j| visit(j));
                 }
             }
         }
@@ -50,35 +153,62 @@ impl CellGrid {
 
     /// All pairs (i < j) accepted by `accept(i, j, distance)`, sorted by (i, j); the grid's cell
     /// side must be at least the largest accepted distance.
+    ///
+    /// Each pair is examined once: a point meets the later points of its own cell and all
+    /// points of the 13 neighbour cells that come after its cell in (x, y, z) order.
     pub fn pairs(
         &self,
         points: &[DVec3],
         accept: impl Fn(usize, usize, f64) -> bool + Sync,
     ) -> Vec<(u32, u32)> {
         const CHUNK: usize = 1024;
-        let chunks: Vec<Vec<(u32, u32)>> = (0..points.len().div_ceil(CHUNK))
+        const FORWARD: [(i64, i64, i64); 13] = [
+            (0, 0, 1),
+            (0, 1, -1),
+            (0, 1, 0),
+            (0, 1, 1),
+            (1, -1, -1),
+            (1, -1, 0),
+            (1, -1, 1),
+            (1, 0, -1),
+            (1, 0, 0),
+            (1, 0, 1),
+            (1, 1, -1),
+            (1, 1, 0),
+            (1, 1, 1),
+        ];
+        let n = self.entries.len();
+        let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut out = Vec::new();
-                let mut near = Vec::new();
-                for i in c * CHUNK..((c + 1) * CHUNK).min(points.len()) {
-                    near.clear();
-                    self.for_each_near(points[i], |j| {
-                        let j = j as usize;
-                        if j > i {
-                            let d = (points[j] - points[i]).length();
-                            if accept(i, j, d) {
-                                near.push(j as u32);
-                            }
+                let mut test = |a: usize, b: usize| {
+                    let (i, j) = (a.min(b), a.max(b));
+                    let d = (points[j] - points[i]).length();
+                    if accept(i, j, d) {
+                        out.push((i as u32, j as u32));
+                    }
+                };
+                for e in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let a = self.entries[e] as usize;
+                    let k = Self::key(points[a], self.cell);
+                    for &b in self.cell_points(k) {
+                        if b as usize > a {
+                            test(a, b as usize);
                         }
-                    });
-                    near.sort_unstable();
-                    out.extend(near.iter().map(|&j| (i as u32, j)));
+                    }
+                    for d in FORWARD {
+                        for &b in self.cell_points((k.0 + d.0, k.1 + d.1, k.2 + d.2)) {
+                            test(a, b as usize);
+                        }
+                    }
                 }
                 out
             })
             .collect();
-        chunks.concat()
+        let mut pairs = chunks.concat();
+        pairs.par_sort_unstable();
+        pairs
     }
 }
 
@@ -106,7 +236,9 @@ impl VerletList {
     ) -> Self {
         let r_max = radius.iter().copied().fold(0.0, f64::max);
         let grid = CellGrid::new(x, 2.0 * r_max + skin);
-        let pairs = grid.pairs(x, |i, j, d| d < radius[i] + radius[j] + skin && !exclude(i, j));
+        let pairs = grid.pairs(x, |i, j, d| {
+            d < radius[i] + radius[j] + skin && !exclude(i, j)
+        });
         let (first, second): (Vec<u32>, Vec<u32>) = pairs.into_iter().unzip();
         let incidence = Incidence::build(x.len(), &first, &second);
         Self {
@@ -134,22 +266,34 @@ impl VerletList {
     /// the list is stale once max |dx_i - u| > skin / 2; u is the centre of the displacements'
     /// bounding box, which makes a rigid translation (the whole sample flying) free.
     pub fn is_stale(&self, x: &[DVec3]) -> bool {
-        let (lo, hi) = x
-            .par_iter()
-            .zip(&self.reference)
+        const CHUNK: usize = 4096;
+        let boxes: Vec<(DVec3, DVec3)> = x
+            .par_chunks(CHUNK)
+            .zip(self.reference.par_chunks(CHUNK))
             .map(|(a, b)| {
-                let d = *a - *b;
-                (d, d)
+                let (mut lo, mut hi) =
+                    (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+                for (p, r) in a.iter().zip(b) {
+                    let d = *p - *r;
+                    lo = lo.min(d);
+                    hi = hi.max(d);
+                }
+                (lo, hi)
             })
-            .reduce(
-                || (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-                |a, b| (a.0.min(b.0), a.1.max(b.1)),
-            );
+            .collect();
+        let (lo, hi) = boxes.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |acc, b| (acc.0.min(b.0), acc.1.max(b.1)),
+        );
         let u = 0.5 * (lo + hi);
         let limit2 = 0.25 * self.skin * self.skin;
-        x.par_iter()
-            .zip(&self.reference)
-            .any(|(a, b)| (*a - *b - u).length_squared() > limit2)
+        x.par_chunks(CHUNK)
+            .zip(self.reference.par_chunks(CHUNK))
+            .any(|(a, b)| {
+                a.iter().zip(b).fold(false, |stale, (p, r)| {
+                    stale | ((*p - *r - u).length_squared() > limit2)
+                })
+            })
     }
 }
 
@@ -162,7 +306,9 @@ mod tests {
         let mut pts = Vec::new();
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..2000 {
@@ -171,6 +317,13 @@ mod tests {
         let cut = 0.7;
         let grid = CellGrid::new(&pts, cut);
         let got = grid.pairs(&pts, |_, _, d| d < cut);
+        // A far outlier makes the bounding box huge: the sparse layout must agree.
+        let mut sparse_pts = pts.clone();
+        sparse_pts.push(DVec3::splat(1e4));
+        let sparse = CellGrid::new(&sparse_pts, cut);
+        assert!(matches!(sparse.cells, Cells::Sparse(_)));
+        assert!(matches!(grid.cells, Cells::Dense(_)));
+        assert_eq!(sparse.pairs(&sparse_pts, |_, _, d| d < cut), got);
         let mut want = Vec::new();
         for i in 0..pts.len() {
             for j in i + 1..pts.len() {

@@ -41,7 +41,10 @@ mod tests {
         let elastic = c.hertz * (0.25e-3 * xi).sqrt() * xi;
         assert!((r.force_j.z - (elastic + 1e-4)).abs() < 1e-9 * elastic);
         assert!(r.dissipation > 0.0);
-        let above = Body { x: DVec3::new(0.0, 0.0, 0.26e-3), ..p };
+        let above = Body {
+            x: DVec3::new(0.0, 0.0, 0.26e-3),
+            ..p
+        };
         assert!(plate_contact(&above, &c).is_none());
     }
 }

@@ -224,12 +224,11 @@ impl Simulation {
     /// The estimated critical time step, for bonds and for contacts at relative speed `speed`.
     pub fn critical_step(&self, speed: f64) -> Option<CriticalStep> {
         let p = &self.particles;
-        let mut best: Option<CriticalStep> = bond_critical_step(p, &self.bonds).map(|dt| {
-            CriticalStep {
+        let mut best: Option<CriticalStep> =
+            bond_critical_step(p, &self.bonds).map(|dt| CriticalStep {
                 dt,
                 limited_by: "beam bonds",
-            }
-        });
+            });
         let (m, r) = p
             .mass
             .iter()
@@ -347,18 +346,28 @@ impl Simulation {
     fn integrate_first_half(&mut self) {
         let dt = self.params.run.time_step_s;
         let p = &mut self.particles;
-        p.x.par_iter_mut()
-            .zip(p.q.par_iter_mut())
-            .zip(p.v.par_iter_mut())
-            .zip(p.w.par_iter_mut())
-            .zip(p.rot.par_iter_mut())
-            .zip(p.f.par_iter().zip(p.t.par_iter()))
-            .zip(p.inv_mass.par_iter().zip(p.inv_inertia.par_iter()))
-            .with_min_len(CHUNK)
-            .for_each(|((((((x, q), v), w), rot), (f, t)), (im, ii))| {
-                half_kick(v, w, *f, *t, *im, *ii, 0.5 * dt);
-                drift_rotate(x, q, *v, *w, dt);
-                *rot = DMat3::from_quat(*q);
+        let (f, t, inv_mass, inv_inertia) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
+        p.x.par_chunks_mut(CHUNK)
+            .zip(p.q.par_chunks_mut(CHUNK))
+            .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
+            .zip(p.rot.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (((x, q), (v, w)), rot))| {
+                let base = c * CHUNK;
+                for k in 0..x.len() {
+                    let a = base + k;
+                    half_kick(
+                        &mut v[k],
+                        &mut w[k],
+                        f[a],
+                        t[a],
+                        inv_mass[a],
+                        inv_inertia[a],
+                        0.5 * dt,
+                    );
+                    drift_rotate(&mut x[k], &mut q[k], v[k], w[k], dt);
+                    rot[k] = DMat3::from_quat(q[k]);
+                }
             });
     }
 
@@ -445,7 +454,9 @@ impl Simulation {
             .map(|c| {
                 (c * CHUNK..((c + 1) * CHUNK).min(b.len()))
                     .filter(|&k| !b.broken[k])
-                    .map(|k| beam_bond(&b.geometry(k, x, rot), b.rest_length[k], &b.stiffness[k]).energy)
+                    .map(|k| {
+                        beam_bond(&b.geometry(k, x, rot), b.rest_length[k], &b.stiffness[k]).energy
+                    })
                     .sum::<f64>()
             })
             .collect();
@@ -502,50 +513,49 @@ impl Simulation {
         let (bond_inc, bond_buf) = (&self.bond_incidence, &self.bond_buffer);
         let (contact_inc, contact_buf) = (&self.contacts.incidence, &self.contact_buffer);
         let plate = &self.plate_coeff;
-        let parts: Vec<(f64, f64, f64, usize)> = p
-            .v
-            .par_chunks_mut(CHUNK)
-            .zip(p.w.par_chunks_mut(CHUNK))
-            .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
-            .enumerate()
-            .map(|(c, ((v, w), (f, t)))| {
-                let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
-                for k in 0..v.len() {
-                    let a = c * CHUNK + k;
-                    let (fb, tb) = bond_inc.gather(a, bond_buf);
-                    let (fc, tc) = contact_inc.gather(a, contact_buf);
-                    let (mut fa, mut ta) = (fb + fc, tb + tc);
-                    let body = Body {
-                        x: x[a],
-                        v: v[k],
-                        w: w[k],
-                        r: radius[a],
-                    };
-                    if let Some(r) = plate_contact(&body, plate) {
-                        fa += r.force_j;
-                        ta += r.torque_j;
-                        energy += r.energy;
-                        power += r.dissipation;
-                        force += r.normal_force;
-                        count += 1;
+        let parts: Vec<(f64, f64, f64, usize)> =
+            p.v.par_chunks_mut(CHUNK)
+                .zip(p.w.par_chunks_mut(CHUNK))
+                .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
+                .enumerate()
+                .map(|(c, ((v, w), (f, t)))| {
+                    let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
+                    for k in 0..v.len() {
+                        let a = c * CHUNK + k;
+                        let (fb, tb) = bond_inc.gather(a, bond_buf);
+                        let (fc, tc) = contact_inc.gather(a, contact_buf);
+                        let (mut fa, mut ta) = (fb + fc, tb + tc);
+                        let body = Body {
+                            x: x[a],
+                            v: v[k],
+                            w: w[k],
+                            r: radius[a],
+                        };
+                        if let Some(r) = plate_contact(&body, plate) {
+                            fa += r.force_j;
+                            ta += r.torque_j;
+                            energy += r.energy;
+                            power += r.dissipation;
+                            force += r.normal_force;
+                            count += 1;
+                        }
+                        f[k] = fa;
+                        t[k] = ta;
+                        if kick {
+                            half_kick(
+                                &mut v[k],
+                                &mut w[k],
+                                fa,
+                                ta,
+                                inv_mass[a],
+                                inv_inertia[a],
+                                half_dt,
+                            );
+                        }
                     }
-                    f[k] = fa;
-                    t[k] = ta;
-                    if kick {
-                        half_kick(
-                            &mut v[k],
-                            &mut w[k],
-                            fa,
-                            ta,
-                            inv_mass[a],
-                            inv_inertia[a],
-                            half_dt,
-                        );
-                    }
-                }
-                (energy, power, force, count)
-            })
-            .collect();
+                    (energy, power, force, count)
+                })
+                .collect();
         parts.into_iter().fold((0.0, 0.0, 0.0, 0), |a, b| {
             (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3)
         })

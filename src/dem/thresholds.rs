@@ -28,7 +28,11 @@ pub fn draw_thresholds(law: &ThresholdLaw, n: usize, seed: u64) -> Result<Vec<(f
     let strain = Weibull::new(law.strain_scale, law.shape)
         .map_err(|e| Error::param("beams.strain_threshold", law.strain_scale, &e.to_string()))?;
     let bending = Weibull::new(law.bending_scale, law.shape).map_err(|e| {
-        Error::param("beams.bending_threshold_deg", law.bending_scale, &e.to_string())
+        Error::param(
+            "beams.bending_threshold_deg",
+            law.bending_scale,
+            &e.to_string(),
+        )
     })?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     Ok((0..n)
@@ -77,26 +81,46 @@ mod tests {
     fn weibull_moments_match_analytic() {
         // 1e5 draws: the standard error of the mean is sd/sqrt(n) ~ 0.04% of the mean for m = 10,
         // so 1% is a > 20-sigma bound on both moments.
-        let law = ThresholdLaw { strain_scale: 0.02, bending_scale: 3.5f64.to_radians(), shape: 10.0 };
+        let law = ThresholdLaw {
+            strain_scale: 0.02,
+            bending_scale: 3.5f64.to_radians(),
+            shape: 10.0,
+        };
         let n = 100_000;
         let draws = draw_thresholds(&law, n, 7).unwrap();
         let m = law.shape;
         let (g1, g2) = (gamma(1.0 + 1.0 / m), gamma(1.0 + 2.0 / m));
         for (k, scale) in [(0, law.strain_scale), (1, law.bending_scale)] {
-            let xs: Vec<f64> = draws.iter().map(|d| if k == 0 { d.0 } else { d.1 }).collect();
+            let xs: Vec<f64> = draws
+                .iter()
+                .map(|d| if k == 0 { d.0 } else { d.1 })
+                .collect();
             let mean = xs.iter().sum::<f64>() / n as f64;
             let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
             let mean_th = scale * g1;
             let var_th = scale * scale * (g2 - g1 * g1);
-            assert!((mean / mean_th - 1.0).abs() < 0.01, "mean {mean} vs {mean_th}");
+            assert!(
+                (mean / mean_th - 1.0).abs() < 0.01,
+                "mean {mean} vs {mean_th}"
+            );
             assert!((var / var_th - 1.0).abs() < 0.01, "var {var} vs {var_th}");
         }
     }
 
     #[test]
     fn same_seed_same_draws_other_seed_differs() {
-        let law = ThresholdLaw { strain_scale: 0.02, bending_scale: 0.06, shape: 10.0 };
-        assert_eq!(draw_thresholds(&law, 100, 3).unwrap(), draw_thresholds(&law, 100, 3).unwrap());
-        assert_ne!(draw_thresholds(&law, 100, 3).unwrap(), draw_thresholds(&law, 100, 4).unwrap());
+        let law = ThresholdLaw {
+            strain_scale: 0.02,
+            bending_scale: 0.06,
+            shape: 10.0,
+        };
+        assert_eq!(
+            draw_thresholds(&law, 100, 3).unwrap(),
+            draw_thresholds(&law, 100, 3).unwrap()
+        );
+        assert_ne!(
+            draw_thresholds(&law, 100, 3).unwrap(),
+            draw_thresholds(&law, 100, 4).unwrap()
+        );
     }
 }

@@ -3,4 +3,6 @@
 
 pub mod run_files;
 
-pub use run_files::{Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary};
+pub use run_files::{
+    Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary,
+};

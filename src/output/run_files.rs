@@ -125,7 +125,9 @@ pub fn write_summary(dir: &Path, s: &Summary) -> Result<()> {
     let path = dir.join("summary.json");
     let mut w = create(&path)?;
     serde_json::to_writer_pretty(&mut w, s).map_err(|e| Error::io(&path, e.into()))?;
-    writeln!(w).and_then(|_| w.flush()).map_err(|e| Error::io(&path, e))
+    writeln!(w)
+        .and_then(|_| w.flush())
+        .map_err(|e| Error::io(&path, e))
 }
 
 /// Writes the resolved parameters as `params.toml` into `dir`.
@@ -203,7 +205,15 @@ pub fn write_fragments(dir: &Path, fragments: &[Fragment]) -> Result<()> {
     let path = dir.join("fragments.csv");
     let mut w = csv::Writer::from_writer(create(&path)?);
     let header = [
-        "id", "n_particles", "mass_kg", "mass_fraction", "com_x", "com_y", "com_z", "v_x", "v_y",
+        "id",
+        "n_particles",
+        "mass_kg",
+        "mass_fraction",
+        "com_x",
+        "com_y",
+        "com_z",
+        "v_x",
+        "v_y",
         "v_z",
     ];
     w.write_record(header).map_err(|e| csv_err(&path, e))?;
@@ -223,8 +233,10 @@ pub fn write_fragments(dir: &Path, fragments: &[Fragment]) -> Result<()> {
 pub fn write_breaks(dir: &Path, breaks: &[BreakEvent]) -> Result<()> {
     let path = dir.join("broken_bonds.csv");
     let mut w = csv::Writer::from_writer(create(&path)?);
-    w.write_record(["time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond"])
-        .map_err(|e| csv_err(&path, e))?;
+    w.write_record([
+        "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond",
+    ])
+    .map_err(|e| csv_err(&path, e))?;
     for b in breaks {
         let mut rec = vec![format!("{:e}", b.time)];
         for v in [b.midpoint, b.direction] {

@@ -128,7 +128,8 @@ pub struct RunParams {
     /// Largest accepted fraction of the estimated critical time step, dimensionless. Default 0.5.
     pub stability_fraction: f64,
     /// Verlet-list skin as a fraction of the largest particle diameter, dimensionless.
-    /// Default 0.1; the list is rebuilt when a particle has moved half the skin.
+    /// Default 0.25; the list is rebuilt when a particle has moved half the skin (relative to
+    /// the sample's common motion). Results do not depend on it beyond round-off.
     pub neighbor_skin: f64,
 }
 
@@ -139,7 +140,7 @@ impl Default for RunParams {
             quiet_time_s: 50.0e-6,
             max_time_s: 1.0e-3,
             stability_fraction: 0.5,
-            neighbor_skin: 0.1,
+            neighbor_skin: 0.25,
         }
     }
 }
@@ -312,7 +313,10 @@ mod tests {
     #[test]
     fn impossible_values_are_named_with_range() {
         for (text, key) in [
-            ("[beams]\nyoungs_modulus_pa = -1.0", "beams.youngs_modulus_pa"),
+            (
+                "[beams]\nyoungs_modulus_pa = -1.0",
+                "beams.youngs_modulus_pa",
+            ),
             ("[beams]\nweibull_shape = 0.0", "beams.weibull_shape"),
             ("[elements]\ndiameter_m = 0.0", "elements.diameter_m"),
             ("[elements]\npoisson_ratio = 0.5", "elements.poisson_ratio"),

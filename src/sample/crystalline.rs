@@ -31,7 +31,11 @@ pub fn hcp_sphere(radius: f64, diameter: f64, lattice_rotation: DQuat) -> Result
         )));
     }
     if !(diameter.is_finite() && diameter > 0.0) {
-        return Err(Error::param("elements.diameter_m", diameter, "a finite number > 0"));
+        return Err(Error::param(
+            "elements.diameter_m",
+            diameter,
+            "a finite number > 0",
+        ));
     }
     let ratio = radius / diameter;
     if ratio > 200.0 {
@@ -51,7 +55,11 @@ pub fn hcp_sphere(radius: f64, diameter: f64, lattice_rotation: DQuat) -> Result
     let mut position = Vec::new();
     let r2 = radius * radius * (1.0 + 1e-12);
     for k in -nk..=nk {
-        let shift = if k.rem_euclid(2) == 1 { b_shift } else { DVec3::ZERO };
+        let shift = if k.rem_euclid(2) == 1 {
+            b_shift
+        } else {
+            DVec3::ZERO
+        };
         for j in -nj..=nj {
             for i in -ni..=ni {
                 let p = DVec3::new(
@@ -114,7 +122,9 @@ mod tests {
         let s = hcp_sphere(2.0e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
         let h = 0.5e-3 * (2.0f64 / 3.0).sqrt();
         for b in &s.bonds {
-            let dx = (s.position[b.j as usize] - s.position[b.i as usize]).x.abs();
+            let dx = (s.position[b.j as usize] - s.position[b.i as usize])
+                .x
+                .abs();
             assert!(dx < 1e-12 || (dx - h).abs() < 1e-12, "{dx}");
         }
     }

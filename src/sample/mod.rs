@@ -161,9 +161,8 @@ impl Sample {
 
     /// Rest length of bond `b`: the stored one, else the current distance.
     pub fn rest_length(&self, b: &SampleBond) -> f64 {
-        b.rest_length.unwrap_or_else(|| {
-            (self.position[b.j as usize] - self.position[b.i as usize]).length()
-        })
+        b.rest_length
+            .unwrap_or_else(|| (self.position[b.j as usize] - self.position[b.i as usize]).length())
     }
 
     /// Number of bonds carrying each label, in [`BondLabel::ALL`] order.
