@@ -116,21 +116,17 @@ impl BondStage<'_> {
         while k < n {
             let valid = (n - k).min(4);
             let slots = lanes(|l| first + k + l.min(valid - 1));
-            let group = self.group::<L>(slots, valid, &mut res);
-            out[k..k + valid].copy_from_slice(&group[..valid]);
+            self.group::<L>(slots, &mut out[k..k + valid], &mut res);
             k += 4;
         }
         res
     }
 
-    /// Four slots; lanes from `valid` on repeat the last slot and are discarded.
+    /// Four slots into `out` (1 to 4 of them); lanes past `out.len()` repeat the last slot and
+    /// are discarded.
     #[inline(always)]
-    fn group<L: Lanes>(
-        &self,
-        s: [usize; 4],
-        valid: usize,
-        res: &mut ChunkResult,
-    ) -> [PairForce; 4] {
+    fn group<L: Lanes>(&self, s: [usize; 4], out: &mut [PairForce], res: &mut ChunkResult) {
+        let valid = out.len();
         let b = self.bonds;
         let ii = lanes(|l| at(&b.i, s[l]) as usize);
         let jj = lanes(|l| at(&b.j, s[l]) as usize);
@@ -243,10 +239,12 @@ impl BondStage<'_> {
             res.dissipation += power[l];
             res.contacts += (act[l] > 0.5) as usize;
         }
-        lanes(|l| PairForce {
-            force_j: force[l],
-            torque: [t_i[l], t_j[l]],
-        })
+        for (l, slot) in out.iter_mut().enumerate() {
+            *slot = PairForce {
+                force_j: force[l],
+                torque: [t_i[l], t_j[l]],
+            };
+        }
     }
 }
 
