@@ -135,7 +135,7 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
         first_contact_s: sim.first_contact,
         last_break_s: sim.last_break(),
         wall_time_s: wall,
-        stage_wall_s: sim.timers.into(),
+        stage_wall_s: sim.timers,
         end_reason: outcome.end_reason.as_str().to_string(),
         energy_balance_error: (outcome.final_thermo.total - e0).abs() / e0,
         damping_loss_j: outcome.final_thermo.ledger.damping_loss,

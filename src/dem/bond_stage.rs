@@ -14,7 +14,8 @@ use super::beam::{BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, brea
 use super::hertz::{ContactCoefficients, contact_law};
 use super::incidence::PairForce;
 use super::lanes::{F4, Lanes, V3, lanes};
-use super::state::Bonds;
+use super::state::{Bonds, Particles};
+use crate::params::Params;
 
 /// What the kernel reads.
 pub struct BondStage<'a> {
@@ -55,7 +56,30 @@ pub struct ChunkResult {
     pub broke: Vec<(u32, BreakMode)>,
 }
 
-impl BondStage<'_> {
+impl<'a> BondStage<'a> {
+    /// The stage over `particles` and `bonds` with the run's switches; `dt` weighs the release
+    /// of broken bonds (0 when priming the forces).
+    pub fn new(
+        particles: &'a Particles,
+        bonds: &'a Bonds,
+        contact: &'a ContactCoefficients,
+        params: &Params,
+        dt: f64,
+    ) -> Self {
+        Self {
+            x: &particles.x,
+            v: &particles.v,
+            w: &particles.w,
+            rot: &particles.rot,
+            radius: &particles.radius,
+            bonds,
+            contact,
+            bonded_contacts: params.interaction.bonded_contacts,
+            tension_only: params.beams.tension_only,
+            dt,
+        }
+    }
+
     /// Evaluates slots `first..first + out.len()` into `out`, with the widest SIMD the CPU has.
     pub fn run_chunk(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
         #[cfg(target_arch = "x86_64")]
@@ -341,18 +365,9 @@ mod tests {
         let (sim, c) = scene();
         let p = &sim.particles;
         for bonded_contacts in [true, false] {
-            let stage = BondStage {
-                x: &p.x,
-                v: &p.v,
-                w: &p.w,
-                rot: &p.rot,
-                radius: &p.radius,
-                bonds: &sim.bonds,
-                contact: &c,
-                bonded_contacts,
-                tension_only: false,
-                dt: 1e-8,
-            };
+            let mut params = Params::default();
+            params.interaction.bonded_contacts = bonded_contacts;
+            let stage = BondStage::new(p, &sim.bonds, &c, &params, 1e-8);
             // An odd length exercises the padded last group.
             let n = sim.bonds.len() - 3;
             let mut fast = vec![PairForce::default(); n];

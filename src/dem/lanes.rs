@@ -1,9 +1,10 @@
-//! Arithmetic generic over a scalar `f64` and a pack of four ([`F4`]), so each interaction law is
+//! Arithmetic generic over a scalar `f64` and packs of four lanes, so each interaction law is
 //! written once and evaluated either for one pair (diagnostics, tests) or for four pairs at a
-//! time in the step loop, where the compiler maps [`F4`] onto SIMD registers.
+//! time in the step loop: [`F4`] (portable arrays) or, on x86-64 CPUs with AVX, `F4Avx` (one
+//! 256-bit register, used only in kernels compiled for AVX and chosen at run time).
 //!
 //! Every lane operation is the same IEEE-754 operation as the scalar one (no fused multiply-add,
-//! no reassociation), so a lane of an [`F4`] evaluation is bit-identical to the scalar result.
+//! no reassociation), so a lane of a pack evaluation is bit-identical to the scalar result.
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 

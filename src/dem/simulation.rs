@@ -64,20 +64,20 @@ pub struct Ledger {
     pub particle_contacts: usize,
 }
 
-/// Wall-clock seconds spent in each stage of the step pipeline.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// Wall-clock seconds spent in each stage of the step pipeline (see [`Simulation::step`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct StageTimes {
-    /// Stage 1 (integration), s.
+    /// Stage 1: half kick, drift, rotate.
     pub integrate: f64,
     /// Stage 2: staleness check and Verlet-list rebuilds.
     pub neighbors: f64,
-    /// Stage 3: beam bonds.
+    /// Stage 3: bond slots (beams, breaking, bonded pairs' contacts).
     pub bonds: f64,
-    /// Stage 4: particle contacts.
+    /// Stage 4: contacts of the Verlet candidates.
     pub contacts: f64,
     /// Stage 5: gather, plate, second half kick.
     pub gather: f64,
-    /// Stage 6: break events and compaction.
+    /// Stage 6: break events.
     pub breaks: f64,
     /// Verlet-list rebuilds.
     pub rebuilds: u64,
@@ -281,11 +281,13 @@ impl Simulation {
     ///
     /// 1. [`Self::integrate_first_half`]: half kick with the current forces, drift, rotate;
     /// 2. [`Self::update_neighbors`]: rebuild the Verlet list if a particle moved half the skin;
-    /// 3. [`Self::compute_bonds`]: beam law of every intact bond into the bond buffer, breaking
-    ///    the bonds that meet the elliptic rule (they exert no force from this step on);
-    /// 4. [`Self::compute_contacts`]: Hertz law of every candidate pair into the contact buffer;
+    /// 3. [`Self::compute_bonds`]: every bond slot into the bond buffer: beam law of intact
+    ///    bonds, breaking those that meet the elliptic rule (they exert no force from this step
+    ///    on), and the Hertz contact of the slot's two particles;
+    /// 4. [`Self::compute_contacts`]: Hertz law of every Verlet candidate (pairs without an
+    ///    intact bond) into the contact buffer;
     /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds, contacts and plate, second half kick;
-    /// 6. [`Self::record_breaks`]: break events, energy ledger, compaction of broken bonds.
+    /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at the next rebuild).
     pub fn step(&mut self) {
         let dt = self.params.run.time_step_s;
         let mut clock = Instant::now();
@@ -413,19 +415,13 @@ impl Simulation {
     /// with the half-step velocities (first order in dt), which keeps the energy balance closed
     /// while bonds break. `dt` is 0 when priming the forces at t = 0.
     fn compute_bonds(&mut self, dt: f64) -> (f64, f64, f64, usize) {
-        let p = &self.particles;
-        let stage = BondStage {
-            x: &p.x,
-            v: &p.v,
-            w: &p.w,
-            rot: &p.rot,
-            radius: &p.radius,
-            bonds: &self.bonds,
-            contact: &self.particle_coeff,
-            bonded_contacts: self.params.interaction.bonded_contacts,
-            tension_only: self.params.beams.tension_only,
+        let stage = BondStage::new(
+            &self.particles,
+            &self.bonds,
+            &self.particle_coeff,
+            &self.params,
             dt,
-        };
+        );
         let parts: Vec<ChunkResult> = self
             .bond_buffer
             .par_chunks_mut(CHUNK)

@@ -18,42 +18,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::analysis::Fragment;
-use crate::dem::{BreakEvent, Thermo};
+use crate::dem::{BreakEvent, StageTimes, Thermo};
 use crate::params::Params;
 use crate::{Error, Result};
-
-/// Wall-clock seconds per pipeline stage (see `Simulation::step`).
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct StageWall {
-    /// Half kick, drift, rotate.
-    pub integrate: f64,
-    /// Verlet-list checks and rebuilds.
-    pub neighbors: f64,
-    /// Beam bonds.
-    pub bonds: f64,
-    /// Particle contacts.
-    pub contacts: f64,
-    /// Gather, plate, second half kick.
-    pub gather: f64,
-    /// Break events and compaction.
-    pub breaks: f64,
-    /// Number of Verlet-list rebuilds.
-    pub rebuilds: u64,
-}
-
-impl From<crate::dem::StageTimes> for StageWall {
-    fn from(t: crate::dem::StageTimes) -> Self {
-        Self {
-            integrate: t.integrate,
-            neighbors: t.neighbors,
-            bonds: t.bonds,
-            contacts: t.contacts,
-            gather: t.gather,
-            breaks: t.breaks,
-            rebuilds: t.rebuilds,
-        }
-    }
-}
 
 /// Everything `summary.json` holds.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -97,7 +64,7 @@ pub struct Summary {
     /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
     /// Wall-clock time per stage of the step pipeline, s, and Verlet-list rebuilds.
-    pub stage_wall_s: StageWall,
+    pub stage_wall_s: StageTimes,
     /// `quiet` or `max_time`.
     pub end_reason: String,
     /// |E_total(end) - E_total(0)| / E_total(0): how well the energy balance closed.
