@@ -185,3 +185,72 @@ impl Impact {
         Ok(th)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sample::orientation::parse_orientation;
+    use crate::sample::{BondLabel, Phase, SampleBond};
+
+    fn rod() -> Sample {
+        Sample {
+            position: vec![
+                DVec3::new(1.0e-3, 2.0e-3, 5.0e-3),
+                DVec3::new(1.5e-3, 2.0e-3, 5.0e-3),
+            ],
+            radius: vec![0.25e-3; 2],
+            phase: vec![Phase::Crystalline; 2],
+            grain: vec![0; 2],
+            bonds: vec![SampleBond {
+                i: 0,
+                j: 1,
+                label: BondLabel::Crystalline,
+                rest_length: None,
+            }],
+        }
+    }
+
+    #[test]
+    fn prepare_turns_centres_and_launches() {
+        let q = parse_orientation("0,90,0").unwrap();
+        let imp =
+            Impact::prepare(&rod(), &Params::default(), ImpactSpeed::Energy(1e-3), q, 1).unwrap();
+        let x = &imp.sim.particles.x;
+        // Turned 90 degrees about y, the rod along x now stands along z, centred on the z axis,
+        // its lowest surface 1e-3 radius above the plate.
+        let chord = x[1] - x[0];
+        assert!(
+            (chord - DVec3::new(0.0, 0.0, -0.5e-3)).length() < 1e-15,
+            "{chord}"
+        );
+        let c = 0.5 * (x[0] + x[1]);
+        assert!(c.x.abs() < 1e-15 && c.y.abs() < 1e-15);
+        let bottom = x[0].z.min(x[1].z) - 0.25e-3;
+        assert!((bottom - 0.25e-6).abs() < 1e-15, "{bottom}");
+        // K = M v^2 / 2, all particles moving down.
+        let v = (2.0 * 1e-3 / imp.mass).sqrt();
+        assert!((imp.velocity - v).abs() < 1e-12 * v);
+        assert!(imp.sim.particles.v.iter().all(|u| *u == -v * DVec3::Z));
+    }
+
+    #[test]
+    fn run_ends_quiet_after_contact_without_breaks() {
+        // A slow unbreakable rod bounces: no break, so the run ends quiet_time after contact.
+        let mut p = Params::default();
+        p.run.quiet_time_s = 5e-6;
+        p.beams.strain_threshold = 10.0;
+        p.beams.bending_threshold_deg = 90.0;
+        let mut imp =
+            Impact::prepare(&rod(), &p, ImpactSpeed::Velocity(1.0), DQuat::IDENTITY, 1).unwrap();
+        let out = imp.run(100, |_, _| Ok(())).unwrap();
+        assert_eq!(out.end_reason, EndReason::Quiet);
+        let t0 = imp.sim.first_contact.unwrap();
+        assert!(
+            (imp.sim.time - t0 - 5e-6).abs() < 1e-12,
+            "{} {}",
+            imp.sim.time,
+            t0
+        );
+        assert_eq!(out.fragments.len(), 1);
+    }
+}
