@@ -1,4 +1,4 @@
-//! Stage 3 kernel: every bond slot, four at a time in SIMD lanes.
+//! Stage 3 kernel: every bond slot, four or eight at a time in SIMD lanes.
 //!
 //! A slot holds an intact bond or a bond broken since the last neighbour rebuild. For an intact
 //! bond the kernel evaluates the beam law ([`super::beam`]) with its breaking rule and, when the
@@ -13,7 +13,7 @@ use glam::{DMat3, DVec3};
 use super::beam::{BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule};
 use super::hertz::{ContactCoefficients, contact_law};
 use super::incidence::PairForce;
-use super::lanes::{F4, Lanes, V3, lanes};
+use super::lanes::{F4, Lanes, V3};
 use super::state::{Bonds, Particles};
 use crate::params::Params;
 
@@ -105,11 +105,11 @@ impl<'a> BondStage<'a> {
         self.chunk::<super::lanes::F4Avx>(first, out)
     }
 
-    /// AVX-512 VL: the same 256-bit code with 32 vector registers, fewer spills.
+    /// AVX-512: eight lanes in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     fn run_chunk_avx512(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
-        self.chunk::<super::lanes::F4Avx>(first, out)
+        self.chunk::<super::lanes::F8Avx512>(first, out)
     }
 
     /// The portable path, for testing the SIMD ones against.
@@ -138,28 +138,28 @@ impl<'a> BondStage<'a> {
         assert!(ends_ok, "bond end out of range");
         let mut k = 0;
         while k < n {
-            let valid = (n - k).min(4);
-            let slots = lanes(|l| first + k + l.min(valid - 1));
+            let valid = (n - k).min(L::N);
+            let slots = L::lanes(|l| first + k + l.min(valid - 1));
             self.group::<L>(slots, &mut out[k..k + valid], &mut res);
-            k += 4;
+            k += L::N;
         }
         res
     }
 
-    /// Four slots into `out` (1 to 4 of them); lanes past `out.len()` repeat the last slot and
+    /// `L::N` slots into `out` (1 to `L::N` of them); lanes past `out.len()` repeat the last slot and
     /// are discarded.
     #[inline(always)]
-    fn group<L: Lanes>(&self, s: [usize; 4], out: &mut [PairForce], res: &mut ChunkResult) {
+    fn group<L: Lanes>(&self, s: L::Arr<usize>, out: &mut [PairForce], res: &mut ChunkResult) {
         let valid = out.len();
         let b = self.bonds;
-        let ii = lanes(|l| at(&b.i, s[l]) as usize);
-        let jj = lanes(|l| at(&b.j, s[l]) as usize);
-        let axis: V3<L> = V3::pack(lanes(|l| at(&b.axis, s[l])));
-        let normal: V3<L> = V3::pack(lanes(|l| at(&b.normal, s[l])));
-        let (ei, yi) = rotate_pair(lanes(|l| at(self.rot, ii[l])), axis, normal);
-        let (ej, yj) = rotate_pair(lanes(|l| at(self.rot, jj[l])), axis, normal);
-        let xi: V3<L> = V3::pack(lanes(|l| at(self.x, ii[l])));
-        let xj: V3<L> = V3::pack(lanes(|l| at(self.x, jj[l])));
+        let ii = L::lanes(|l| at(&b.i, s[l]) as usize);
+        let jj = L::lanes(|l| at(&b.j, s[l]) as usize);
+        let axis: V3<L> = V3::pack(L::lanes(|l| at(&b.axis, s[l])));
+        let normal: V3<L> = V3::pack(L::lanes(|l| at(&b.normal, s[l])));
+        let (ei, yi) = rotate_pair(L::lanes(|l| at(self.rot, ii[l])), axis, normal);
+        let (ej, yj) = rotate_pair(L::lanes(|l| at(self.rot, jj[l])), axis, normal);
+        let xi: V3<L> = V3::pack(L::lanes(|l| at(self.x, ii[l])));
+        let xj: V3<L> = V3::pack(L::lanes(|l| at(self.x, jj[l])));
         let frames = BeamFrames {
             chord: xj - xi,
             e_i: ei,
@@ -169,10 +169,10 @@ impl<'a> BondStage<'a> {
         };
         let beam = beam_law(
             &frames,
-            L::from_array(lanes(|l| at(&b.rest_length, s[l]))),
-            L::from_array(lanes(|l| at(&b.stiffness, s[l]).axial)),
-            L::from_array(lanes(|l| at(&b.stiffness, s[l]).bending)),
-            L::from_array(lanes(|l| at(&b.stiffness, s[l]).torsion)),
+            L::from_array(L::lanes(|l| at(&b.rest_length, s[l]))),
+            L::from_array(L::lanes(|l| at(&b.stiffness, s[l]).axial)),
+            L::from_array(L::lanes(|l| at(&b.stiffness, s[l]).bending)),
+            L::from_array(L::lanes(|l| at(&b.stiffness, s[l]).torsion)),
         );
 
         // Breaking: the rule's cheap upper bound (tan theta >= theta) in lanes; the exact rule,
@@ -183,13 +183,13 @@ impl<'a> BondStage<'a> {
         } else {
             beam.strain
         };
-        let a = strain / L::from_array(lanes(|l| at(&b.strain_threshold, s[l])));
-        let theta_th = L::from_array(lanes(|l| at(&b.bending_threshold, s[l])));
+        let a = strain / L::from_array(L::lanes(|l| at(&b.strain_threshold, s[l])));
+        let theta_th = L::from_array(L::lanes(|l| at(&b.bending_threshold, s[l])));
         let tan = tan_bound(beam.bend_sin[0], beam.bend_cos[0])
             .max(tan_bound(beam.bend_sin[1], beam.bend_cos[1]));
         let bound = (a * a + tan / theta_th).to_array();
-        let was_broken: [bool; 4] = lanes(|l| at(&b.broken, s[l]));
-        let mut beam_on = [0.0; 4];
+        let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
+        let mut beam_on = L::lanes(|_| 0.0);
         for l in 0..valid {
             if was_broken[l] {
                 continue;
@@ -217,10 +217,10 @@ impl<'a> BondStage<'a> {
         }
 
         // Contact of the slot's pair, evaluated at zero overlap where there is none and masked.
-        let ri = L::from_array(lanes(|l| at(self.radius, ii[l])));
-        let rj = L::from_array(lanes(|l| at(self.radius, jj[l])));
+        let ri = L::from_array(L::lanes(|l| at(self.radius, ii[l])));
+        let rj = L::from_array(L::lanes(|l| at(self.radius, jj[l])));
         let overlap = ri + rj - beam.length;
-        let allowed = L::from_array(lanes(|l| {
+        let allowed = L::from_array(L::lanes(|l| {
             if l < valid && (self.bonded_contacts || was_broken[l]) {
                 1.0
             } else {
@@ -233,10 +233,10 @@ impl<'a> BondStage<'a> {
         let half = L::splat(0.5);
         let arm_i = ri - half * xi_;
         let arm_j = rj - half * xi_;
-        let vi: V3<L> = V3::pack(lanes(|l| at(self.v, ii[l])));
-        let vj: V3<L> = V3::pack(lanes(|l| at(self.v, jj[l])));
-        let wi: V3<L> = V3::pack(lanes(|l| at(self.w, ii[l])));
-        let wj: V3<L> = V3::pack(lanes(|l| at(self.w, jj[l])));
+        let vi: V3<L> = V3::pack(L::lanes(|l| at(self.v, ii[l])));
+        let vj: V3<L> = V3::pack(L::lanes(|l| at(self.v, jj[l])));
+        let wi: V3<L> = V3::pack(L::lanes(|l| at(self.w, ii[l])));
+        let wj: V3<L> = V3::pack(L::lanes(|l| at(self.w, jj[l])));
         let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
         let c = contact_law(
             n,
@@ -272,7 +272,7 @@ impl<'a> BondStage<'a> {
     }
 }
 
-/// Lane `l` of a four-bond evaluation as a scalar response.
+/// Lane `l` of a lane-pack evaluation as a scalar response.
 #[inline(always)]
 fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
     let v = |v: V3<L>| v.unpack()[l];
@@ -288,12 +288,12 @@ fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
     }
 }
 
-/// The bond frame's x and y axes turned by four particles' rotation matrices.
+/// The bond frame's x and y axes turned by each lane's particle rotation matrix.
 #[inline(always)]
-fn rotate_pair<L: Lanes>(rot: [DMat3; 4], axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
-    let c0: V3<L> = V3::pack(lanes(|l| rot[l].x_axis));
-    let c1: V3<L> = V3::pack(lanes(|l| rot[l].y_axis));
-    let c2: V3<L> = V3::pack(lanes(|l| rot[l].z_axis));
+fn rotate_pair<L: Lanes>(rot: L::Arr<DMat3>, axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
+    let c0: V3<L> = V3::pack(L::lanes(|l| rot[l].x_axis));
+    let c1: V3<L> = V3::pack(L::lanes(|l| rot[l].y_axis));
+    let c2: V3<L> = V3::pack(L::lanes(|l| rot[l].z_axis));
     (
         c0.scale(axis.x) + c1.scale(axis.y) + c2.scale(axis.z),
         c0.scale(normal.x) + c1.scale(normal.y) + c2.scale(normal.z),
@@ -309,7 +309,7 @@ fn tan_bound<L: Lanes>(sin: L, cos: L) -> L {
 
 /// `a * ma + b * mb` per lane (masks 0 or 1), unpacked.
 #[inline(always)]
-fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> [DVec3; 4] {
+fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> L::Arr<DVec3> {
     (a.scale(ma) + b.scale(mb)).unpack()
 }
 

@@ -1,12 +1,13 @@
 //! Arithmetic generic over a scalar `f64` and packs of four lanes, so each interaction law is
-//! written once and evaluated either for one pair (diagnostics, tests) or for four pairs at a
-//! time in the step loop: [`F4`] (portable arrays) or, on x86-64 CPUs with AVX, `F4Avx` (one
-//! 256-bit register, used only in kernels compiled for AVX and chosen at run time).
+//! written once and evaluated either for one pair (diagnostics, tests) or for four or eight
+//! pairs at a time in the step loop: [`F4`] (portable arrays) or, on x86-64, `F4Avx` (one 256-bit AVX
+//! register) and `F8Avx512` (eight lanes, AVX-512), used only in kernels compiled for those
+//! features and chosen at run time.
 //!
 //! Every lane operation is the same IEEE-754 operation as the scalar one (no fused multiply-add,
 //! no reassociation), so a lane of a pack evaluation is bit-identical to the scalar result.
 
-use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+use std::ops::{Add, AddAssign, Div, Index, IndexMut, Mul, Neg, Sub};
 
 use glam::DVec3;
 
@@ -145,15 +146,27 @@ impl Real for F4 {
     }
 }
 
-/// A pack of four lanes: [`F4`] everywhere, [`F4Avx`] in code compiled for AVX.
+/// A pack of lanes: [`F4`] everywhere, `F4Avx` and `F8Avx512` in code compiled for AVX.
 pub trait Lanes: Real {
-    /// Packs four values.
-    fn from_array(a: [f64; 4]) -> Self;
-    /// Unpacks four values.
-    fn to_array(self) -> [f64; 4];
+    /// Lanes in a pack.
+    const N: usize;
+    /// One value per lane.
+    type Arr<T: Copy>: Copy + Index<usize, Output = T> + IndexMut<usize>;
+    /// `[f(0), f(1), ...]`, always inlined.
+    fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> Self::Arr<T>;
+    /// Packs one value per lane.
+    fn from_array(a: Self::Arr<f64>) -> Self;
+    /// Unpacks one value per lane.
+    fn to_array(self) -> Self::Arr<f64>;
 }
 
 impl Lanes for F4 {
+    const N: usize = 4;
+    type Arr<T: Copy> = [T; 4];
+    #[inline(always)]
+    fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> [T; 4] {
+        lanes(f)
+    }
     #[inline(always)]
     fn from_array(a: [f64; 4]) -> Self {
         F4(a)
@@ -264,26 +277,26 @@ impl From<V3<f64>> for DVec3 {
 }
 
 impl<L: Lanes> V3<L> {
-    /// Packs four vectors, one per lane.
+    /// Packs one vector per lane.
     #[inline(always)]
-    pub fn pack(v: [DVec3; 4]) -> Self {
+    pub fn pack(v: L::Arr<DVec3>) -> Self {
         Self {
-            x: L::from_array([v[0].x, v[1].x, v[2].x, v[3].x]),
-            y: L::from_array([v[0].y, v[1].y, v[2].y, v[3].y]),
-            z: L::from_array([v[0].z, v[1].z, v[2].z, v[3].z]),
+            x: L::from_array(L::lanes(|l| v[l].x)),
+            y: L::from_array(L::lanes(|l| v[l].y)),
+            z: L::from_array(L::lanes(|l| v[l].z)),
         }
     }
 
-    /// The four vectors, one per lane.
+    /// The vectors, one per lane.
     #[inline(always)]
-    pub fn unpack(self) -> [DVec3; 4] {
+    pub fn unpack(self) -> L::Arr<DVec3> {
         let (x, y, z) = (self.x.to_array(), self.y.to_array(), self.z.to_array());
-        lanes(|l| DVec3::new(x[l], y[l], z[l]))
+        L::lanes(|l| DVec3::new(x[l], y[l], z[l]))
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-pub use avx::F4Avx;
+pub use avx::{F4Avx, F8Avx512};
 
 /// Four lanes in one AVX register. Only code compiled with the `avx` target feature may use
 /// it (the step kernels check the CPU at run time); every operation is the IEEE operation of
@@ -365,6 +378,12 @@ mod avx {
     }
 
     impl Lanes for F4Avx {
+        const N: usize = 4;
+        type Arr<T: Copy> = [T; 4];
+        #[inline(always)]
+        fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> [T; 4] {
+            super::lanes(f)
+        }
         #[inline(always)]
         fn from_array(a: [f64; 4]) -> Self {
             // SAFETY: as above; unaligned load of four f64.
@@ -375,6 +394,101 @@ mod avx {
             let mut a = [0.0; 4];
             // SAFETY: as above; unaligned store of four f64.
             unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
+        }
+    }
+
+    /// Eight f64 lanes in a `__m512d` (AVX-512 F), with the same semantics as [`F4Avx`].
+    #[derive(Clone, Copy)]
+    pub struct F8Avx512(__m512d);
+
+    macro_rules! op8 {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for F8Avx512 {
+                type Output = F8Avx512;
+                #[inline(always)]
+                fn $f(self, o: F8Avx512) -> F8Avx512 {
+                    // SAFETY: F8Avx512 is only used in functions compiled with AVX-512 F.
+                    F8Avx512(unsafe { $intr(self.0, o.0) })
+                }
+            }
+        };
+    }
+    op8!(Add, add, _mm512_add_pd);
+    op8!(Sub, sub, _mm512_sub_pd);
+    op8!(Mul, mul, _mm512_mul_pd);
+    op8!(Div, div, _mm512_div_pd);
+
+    impl Neg for F8Avx512 {
+        type Output = F8Avx512;
+        #[inline(always)]
+        fn neg(self) -> F8Avx512 {
+            // SAFETY: as above. Flips the sign bit, as scalar negation does.
+            F8Avx512(unsafe {
+                _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MIN),
+                ))
+            })
+        }
+    }
+
+    impl AddAssign for F8Avx512 {
+        #[inline(always)]
+        fn add_assign(&mut self, o: F8Avx512) {
+            *self = *self + o;
+        }
+    }
+
+    impl Real for F8Avx512 {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: as above.
+            F8Avx512(unsafe { _mm512_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: as above.
+            F8Avx512(unsafe { _mm512_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            // SAFETY: as above. VMINPD returns the second operand unless the first is smaller.
+            F8Avx512(unsafe { _mm512_min_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            // SAFETY: as above. VMAXPD returns the second operand unless the first is larger.
+            F8Avx512(unsafe { _mm512_max_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self {
+            // SAFETY: as above. GT_OQ is false for NaN, like the scalar `>`; the blend takes
+            // its second operand where the mask is set.
+            F8Avx512(unsafe {
+                let m = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, rhs.0);
+                _mm512_mask_blend_pd(m, b.0, a.0)
+            })
+        }
+    }
+
+    impl Lanes for F8Avx512 {
+        const N: usize = 8;
+        type Arr<T: Copy> = [T; 8];
+        #[inline(always)]
+        fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> [T; 8] {
+            [f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7)]
+        }
+        #[inline(always)]
+        fn from_array(a: [f64; 8]) -> Self {
+            // SAFETY: as above; unaligned load of eight f64.
+            F8Avx512(unsafe { _mm512_loadu_pd(a.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 8] {
+            let mut a = [0.0; 8];
+            // SAFETY: as above; unaligned store of eight f64.
+            unsafe { _mm512_storeu_pd(a.as_mut_ptr(), self.0) };
             a
         }
     }
