@@ -152,13 +152,13 @@ impl Impact {
                 break EndReason::MaxTime;
             }
             self.sim.step();
-            if self.sim.steps % thermo_every == 0 {
+            if self.sim.steps.is_multiple_of(thermo_every) {
                 let th = self.thermo_checked()?;
                 observe(&self.sim, &th)?;
             }
         };
         let final_thermo = self.thermo_checked()?;
-        if self.sim.steps % thermo_every != 0 {
+        if !self.sim.steps.is_multiple_of(thermo_every) {
             observe(&self.sim, &final_thermo)?;
         }
         let p = &self.sim.particles;

@@ -401,12 +401,12 @@ mod tests {
                     w: p.w[a],
                     r: p.radius[a],
                 };
-                if bonded_contacts || b.broken[k] {
-                    if let Some(r) = crate::dem::hertz::hertz_contact(&body(i), &body(j), &c) {
-                        want.force_j += r.force_j;
-                        want.torque[0] += r.torque_i;
-                        want.torque[1] += r.torque_j;
-                    }
+                if (bonded_contacts || b.broken[k])
+                    && let Some(r) = crate::dem::hertz::hertz_contact(&body(i), &body(j), &c)
+                {
+                    want.force_j += r.force_j;
+                    want.torque[0] += r.torque_i;
+                    want.torque[1] += r.torque_j;
                 }
                 let close = |a: DVec3, b: DVec3| {
                     (a - b).length() <= 1e-12 * (a.length() + b.length() + 1e-30)
