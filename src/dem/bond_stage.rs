@@ -136,6 +136,12 @@ impl<'a> BondStage<'a> {
             .zip(&b.j[first..first + n])
             .all(|(&i, &j)| (i as usize) < np && (j as usize) < np);
         assert!(ends_ok, "bond end out of range");
+        assert!(
+            9 * np < i32::MAX as usize,
+            "too many particles for 32-bit gathers"
+        );
+        const _: () =
+            assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DMat3>() == 72);
         let mut k = 0;
         while k < n {
             let valid = (n - k).min(L::N);
@@ -156,10 +162,13 @@ impl<'a> BondStage<'a> {
         let jj = L::lanes(|l| at(&b.j, s[l]) as usize);
         let axis: V3<L> = V3::pack(L::lanes(|l| at(&b.axis, s[l])));
         let normal: V3<L> = V3::pack(L::lanes(|l| at(&b.normal, s[l])));
-        let (ei, yi) = rotate_pair(L::lanes(|l| at(self.rot, ii[l])), axis, normal);
-        let (ej, yj) = rotate_pair(L::lanes(|l| at(self.rot, jj[l])), axis, normal);
-        let xi: V3<L> = V3::pack(L::lanes(|l| at(self.x, ii[l])));
-        let xj: V3<L> = V3::pack(L::lanes(|l| at(self.x, jj[l])));
+        // SAFETY (all gathers): `chunk` asserted every bond end below the particle count and
+        // the flattened arrays' lengths below i32::MAX.
+        let rot_flat = flat9(self.rot);
+        let (ei, yi) = rotate_pair(unsafe { mat3::<L>(rot_flat, &ii) }, axis, normal);
+        let (ej, yj) = rotate_pair(unsafe { mat3::<L>(rot_flat, &jj) }, axis, normal);
+        let xi: V3<L> = unsafe { vec3(flat3(self.x), &ii) };
+        let xj: V3<L> = unsafe { vec3(flat3(self.x), &jj) };
         let frames = BeamFrames {
             chord: xj - xi,
             e_i: ei,
@@ -233,10 +242,10 @@ impl<'a> BondStage<'a> {
         let half = L::splat(0.5);
         let arm_i = ri - half * xi_;
         let arm_j = rj - half * xi_;
-        let vi: V3<L> = V3::pack(L::lanes(|l| at(self.v, ii[l])));
-        let vj: V3<L> = V3::pack(L::lanes(|l| at(self.v, jj[l])));
-        let wi: V3<L> = V3::pack(L::lanes(|l| at(self.w, ii[l])));
-        let wj: V3<L> = V3::pack(L::lanes(|l| at(self.w, jj[l])));
+        let (vi, vj): (V3<L>, V3<L>) =
+            unsafe { (vec3(flat3(self.v), &ii), vec3(flat3(self.v), &jj)) };
+        let (wi, wj): (V3<L>, V3<L>) =
+            unsafe { (vec3(flat3(self.w), &ii), vec3(flat3(self.w), &jj)) };
         let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
         let c = contact_law(
             n,
@@ -290,14 +299,57 @@ fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
 
 /// The bond frame's x and y axes turned by each lane's particle rotation matrix.
 #[inline(always)]
-fn rotate_pair<L: Lanes>(rot: L::Arr<DMat3>, axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
-    let c0: V3<L> = V3::pack(L::lanes(|l| rot[l].x_axis));
-    let c1: V3<L> = V3::pack(L::lanes(|l| rot[l].y_axis));
-    let c2: V3<L> = V3::pack(L::lanes(|l| rot[l].z_axis));
+fn rotate_pair<L: Lanes>(cols: [V3<L>; 3], axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
+    let [c0, c1, c2] = cols;
     (
         c0.scale(axis.x) + c1.scale(axis.y) + c2.scale(axis.z),
         c0.scale(normal.x) + c1.scale(normal.y) + c2.scale(normal.z),
     )
+}
+
+/// The f64 components of an array of vectors, in order.
+#[inline(always)]
+fn flat3(v: &[DVec3]) -> &[f64] {
+    // SAFETY: DVec3 is three f64 with no padding (glam's scalar-math f64 vector).
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), 3 * v.len()) }
+}
+
+/// The f64 components of an array of matrices (column-major), in order.
+#[inline(always)]
+fn flat9(m: &[DMat3]) -> &[f64] {
+    // SAFETY: DMat3 is three DVec3 columns with no padding.
+    unsafe { std::slice::from_raw_parts(m.as_ptr().cast::<f64>(), 9 * m.len()) }
+}
+
+/// Each lane's particle vector `flat[3p..3p+3]`.
+///
+/// # Safety
+/// As [`Lanes::gather`] with stride 3.
+#[inline(always)]
+unsafe fn vec3<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> V3<L> {
+    // SAFETY: forwarded to the caller.
+    unsafe {
+        V3::new(
+            L::gather(flat, p, 3, 0),
+            L::gather(flat, p, 3, 1),
+            L::gather(flat, p, 3, 2),
+        )
+    }
+}
+
+/// Each lane's rotation matrix columns.
+///
+/// # Safety
+/// As [`Lanes::gather`] with stride 9.
+#[inline(always)]
+unsafe fn mat3<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> [V3<L>; 3] {
+    // SAFETY: forwarded to the caller.
+    let g = |o: usize| unsafe { L::gather(flat, p, 9, o) };
+    [
+        V3::new(g(0), g(1), g(2)),
+        V3::new(g(3), g(4), g(5)),
+        V3::new(g(6), g(7), g(8)),
+    ]
 }
 
 /// tan theta from (sin, cos) where theta < pi/2, infinite beyond: an upper bound of theta.

@@ -158,6 +158,19 @@ pub trait Lanes: Real {
     fn from_array(a: Self::Arr<f64>) -> Self;
     /// Unpacks one value per lane.
     fn to_array(self) -> Self::Arr<f64>;
+
+    /// `flat[stride * p[l] + offset]` in lane `l`: one component of an array of structs of
+    /// `stride` f64 each (vectors: 3, rotation matrices: 9).
+    ///
+    /// # Safety
+    /// Every `stride * p[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
+    #[inline(always)]
+    unsafe fn gather(flat: &[f64], p: &Self::Arr<usize>, stride: usize, offset: usize) -> Self {
+        // SAFETY: the caller guarantees the indices are in bounds.
+        Self::from_array(Self::lanes(|l| unsafe {
+            *flat.get_unchecked(stride * p[l] + offset)
+        }))
+    }
 }
 
 impl Lanes for F4 {
@@ -490,6 +503,15 @@ mod avx {
             // SAFETY: as above; unaligned store of eight f64.
             unsafe { _mm512_storeu_pd(a.as_mut_ptr(), self.0) };
             a
+        }
+        #[inline(always)]
+        unsafe fn gather(flat: &[f64], p: &[usize; 8], stride: usize, offset: usize) -> Self {
+            let idx: [i32; 8] = Self::lanes(|l| (stride * p[l] + offset) as i32);
+            // SAFETY: AVX-512 F as above; the caller guarantees every index is in bounds.
+            F8Avx512(unsafe {
+                let vindex = _mm256_loadu_si256(idx.as_ptr().cast());
+                _mm512_i32gather_pd::<8>(vindex, flat.as_ptr())
+            })
         }
     }
 }
