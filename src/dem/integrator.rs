@@ -5,7 +5,7 @@
 //!
 //! 1. half kick: v += (dt/2) F / m, w += (dt/2) T / I;
 //! 2. drift: x += dt v; rotate: q <- exp(dt w) q (the exact rotation by angle |w| dt about w),
-//!    renormalised;
+//!    renormalised (one Newton step, exact to round-off);
 //! 3. forces and torques at the new positions and orientations (the step pipeline);
 //! 4. half kick with the new forces.
 //!
@@ -47,7 +47,10 @@ pub fn drift_rotate(x: &mut DVec3, q: &mut DQuat, v: DVec3, w: DVec3, dt: f64) {
     } else {
         DQuat::from_scaled_axis(dt * w)
     };
-    *q = (rotation * *q).normalize();
+    // Renormalise with one Newton step for 1/|q| (q (3 - |q|^2) / 2): |q| - 1 is ~1e-16 after
+    // a unit rotation, so this restores |q| = 1 to round-off without a square root or division.
+    let r = rotation * *q;
+    *q = r * (1.5 - 0.5 * r.length_squared());
 }
 
 #[cfg(test)]
