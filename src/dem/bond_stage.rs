@@ -427,6 +427,16 @@ mod tests {
             let rf = stage.run_chunk(0, &mut fast);
             let rp = stage.run_chunk_portable(0, &mut portable);
             assert_eq!(fast, portable);
+            // The AVX2 path too, where the CPU has it (the dispatcher may have taken AVX-512).
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut avx2 = vec![PairForce::default(); n];
+                // SAFETY: AVX2 is available, checked just above.
+                let ra = unsafe { stage.run_chunk_avx2(0, &mut avx2) };
+                assert_eq!(avx2, portable);
+                assert_eq!(ra.broke, rp.broke);
+                assert_eq!(ra.released.to_bits(), rp.released.to_bits());
+            }
             assert_eq!(rf.broke, rp.broke);
             assert_eq!(rf.released.to_bits(), rp.released.to_bits());
             assert_eq!(rf.dissipation.to_bits(), rp.dissipation.to_bits());
