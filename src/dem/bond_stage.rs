@@ -2,11 +2,11 @@
 //!
 //! A slot holds an intact bond or a bond broken since the last neighbour rebuild. For an intact
 //! bond the kernel evaluates the beam law ([`super::beam`]) with its breaking rule and, when the
-//! two particles overlap, their Hertz contact ([`super::hertz`]); pairs that share an intact bond
+//! two particles overlap, their Hertz contact ([`super::hertz`]); pairs that have a bond slot
 //! are left out of the Verlet list, so their contact is computed here, from the chord the beam
-//! needs anyway. A broken slot exerts only the contact until the next rebuild compacts it out and
-//! its pair, if still close, joins the Verlet list. The laws are the generic ones of their own
-//! modules evaluated on [`F4`] lanes; each lane is bit-identical to the scalar evaluation.
+//! needs anyway. A broken slot exerts only the contact until a neighbour rebuild compacts it out
+//! and its pair, if still close, joins the Verlet list. The laws are the generic ones of their
+//! own modules evaluated in lanes; each lane is bit-identical to the scalar evaluation.
 
 use glam::{DMat3, DVec3};
 

@@ -62,13 +62,6 @@ impl Incidence {
         }
         (f, t)
     }
-
-    /// The pairs particle `p` belongs to (pair indices).
-    pub fn pairs_of(&self, p: usize) -> impl Iterator<Item = usize> + '_ {
-        self.entries[self.offsets[p] as usize..self.offsets[p + 1] as usize]
-            .iter()
-            .map(|e| (e >> 1) as usize)
-    }
 }
 
 #[cfg(test)]
@@ -94,6 +87,5 @@ mod tests {
             (DVec3::X - DVec3::Y, DVec3::Z + DVec3::X)
         );
         assert_eq!(inc.gather(2, &buf), (DVec3::Y, DVec3::Z));
-        assert_eq!(inc.pairs_of(1).collect::<Vec<_>>(), vec![0, 1]);
     }
 }

@@ -114,6 +114,12 @@ impl CellGrid {
     /// The points binned in cell `k`.
     #[inline]
     fn cell_points(&self, k: (i64, i64, i64)) -> &[u32] {
+        &self.entries[self.cell_range(k)]
+    }
+
+    /// Positions in `entries` of the points binned in cell `k`.
+    #[inline]
+    fn cell_range(&self, k: (i64, i64, i64)) -> std::ops::Range<usize> {
         let (start, end) = match &self.cells {
             Cells::Dense(offsets) => {
                 let (x, y, z) = (k.0 - self.lo.0, k.1 - self.lo.1, k.2 - self.lo.2);
@@ -124,17 +130,17 @@ impl CellGrid {
                     || y >= self.dims.1
                     || z >= self.dims.2
                 {
-                    return &[];
+                    return 0..0;
                 }
                 let c = ((x * self.dims.1 + y) * self.dims.2 + z) as usize;
                 (offsets[c], offsets[c + 1])
             }
             Cells::Sparse(map) => match map.get(&k) {
                 Some(&range) => range,
-                None => return &[],
+                None => return 0..0,
             },
         };
-        &self.entries[start as usize..end as usize]
+        start as usize..end as usize
     }
 
     /// Calls `visit(j)` for every binned point in the 27 cells around `p`, cells in a fixed order.
@@ -155,7 +161,8 @@ impl CellGrid {
     /// side must be at least the largest accepted distance.
     ///
     /// Each pair is examined once: a point meets the later points of its own cell and all
-    /// points of the 13 neighbour cells that come after its cell in (x, y, z) order.
+    /// points of the 13 neighbour cells that come after its cell in (x, y, z) order. Pairs
+    /// farther apart than the cell side are dropped before `accept` sees them.
     pub fn pairs(
         &self,
         points: &[DVec3],
@@ -178,28 +185,32 @@ impl CellGrid {
             (1, 1, 1),
         ];
         let n = self.entries.len();
+        // Points in cell order, so the scans below read memory in runs.
+        let sorted: Vec<DVec3> = self.entries.iter().map(|&p| points[p as usize]).collect();
+        let cut2 = self.cell * self.cell;
         let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut out = Vec::new();
-                let mut test = |a: usize, b: usize| {
-                    let (i, j) = (a.min(b), a.max(b));
-                    let d = (points[j] - points[i]).length();
-                    if accept(i, j, d) {
-                        out.push((i as u32, j as u32));
+                let mut test = |e: usize, f: usize| {
+                    let d2 = (sorted[f] - sorted[e]).length_squared();
+                    if d2 < cut2 {
+                        let (a, b) = (self.entries[e] as usize, self.entries[f] as usize);
+                        let (i, j) = (a.min(b), a.max(b));
+                        if accept(i, j, d2.sqrt()) {
+                            out.push((i as u32, j as u32));
+                        }
                     }
                 };
                 for e in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let a = self.entries[e] as usize;
-                    let k = Self::key(points[a], self.cell);
-                    for &b in self.cell_points(k) {
-                        if b as usize > a {
-                            test(a, b as usize);
-                        }
+                    let k = Self::key(sorted[e], self.cell);
+                    // Later points of the own cell (each pair of a cell once).
+                    for f in e + 1..self.cell_range(k).end {
+                        test(e, f);
                     }
                     for d in FORWARD {
-                        for &b in self.cell_points((k.0 + d.0, k.1 + d.1, k.2 + d.2)) {
-                            test(a, b as usize);
+                        for f in self.cell_range((k.0 + d.0, k.1 + d.1, k.2 + d.2)) {
+                            test(e, f);
                         }
                     }
                 }

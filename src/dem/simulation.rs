@@ -28,6 +28,10 @@ use crate::{Error, Result};
 /// Items per parallel work unit (also the granularity of the deterministic partial sums).
 const CHUNK: usize = 2048;
 
+/// Broken bond slots are compacted out at a neighbour rebuild once they exceed this fraction
+/// (compaction moves every bond array; below it, the broken slots cost little).
+const COMPACT_FRACTION: f64 = 0.02;
+
 /// One broken bond.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BreakEvent {
@@ -287,7 +291,7 @@ impl Simulation {
     /// 4. [`Self::compute_contacts`]: Hertz law of every Verlet candidate (pairs without an
     ///    intact bond) into the contact buffer;
     /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds, contacts and plate, second half kick;
-    /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at the next rebuild).
+    /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at a later rebuild).
     pub fn step(&mut self) {
         let dt = self.params.run.time_step_s;
         let mut clock = Instant::now();
@@ -382,24 +386,37 @@ impl Simulation {
         stale
     }
 
-    /// Compacts broken bond slots out (their pairs join the contact list if close) and builds
-    /// the Verlet list of pairs that share no intact bond.
+    /// Builds the Verlet list of the pairs that have no bond slot. Once more than
+    /// [`COMPACT_FRACTION`] of the slots are broken, they are compacted out first and their
+    /// pairs, if close, join the list; until then a broken slot keeps its pair's contact.
     fn rebuild_neighbors(&mut self) {
-        if self.bonds.broken.iter().any(|&b| b) {
+        let broken = self.bonds.broken.iter().filter(|&&b| b).count();
+        if broken as f64 > COMPACT_FRACTION * self.bonds.len() as f64 {
             self.bonds.compact();
             self.bond_incidence =
                 Incidence::build(self.particles.len(), &self.bonds.i, &self.bonds.j);
             self.bond_buffer.truncate(self.bonds.len());
         }
-        let (bonds, inc) = (&self.bonds, &self.bond_incidence);
+        // Each slot's second particle, listed under its first (pairs come with i < j).
+        let n = self.particles.len();
+        let mut offsets = vec![0u32; n + 1];
+        for &i in &self.bonds.i {
+            offsets[i as usize + 1] += 1;
+        }
+        for k in 0..n {
+            offsets[k + 1] += offsets[k];
+        }
+        let mut cursor = offsets.clone();
+        let mut partners = vec![0u32; self.bonds.len()];
+        for (&i, &j) in self.bonds.i.iter().zip(&self.bonds.j) {
+            partners[cursor[i as usize] as usize] = j;
+            cursor[i as usize] += 1;
+        }
         self.contacts = VerletList::build(
             &self.particles.x,
             &self.particles.radius,
             self.skin,
-            |i, j| {
-                inc.pairs_of(i)
-                    .any(|b| bonds.i[b] as usize == j || bonds.j[b] as usize == j)
-            },
+            |i, j| partners[offsets[i] as usize..offsets[i + 1] as usize].contains(&(j as u32)),
         );
         self.contact_buffer
             .resize(self.contacts.len(), PairForce::default());
@@ -557,8 +574,8 @@ impl Simulation {
         })
     }
 
-    /// Stage 6: events for the bonds broken this step (their slots are compacted out at the
-    /// next neighbour rebuild).
+    /// Stage 6: events for the bonds broken this step (their slots are compacted out at a
+    /// later neighbour rebuild).
     fn record_breaks(&mut self) {
         if self.new_breaks.is_empty() {
             return;
