@@ -202,8 +202,9 @@ impl CellGrid {
                         }
                     }
                 };
-                for e in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let k = Self::key(sorted[e], self.cell);
+                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+                for (e, &p) in range.clone().zip(&sorted[range]) {
+                    let k = Self::key(p, self.cell);
                     // Later points of the own cell (each pair of a cell once).
                     for f in e + 1..self.cell_range(k).end {
                         test(e, f);
