@@ -55,11 +55,6 @@ impl BeamStiffness {
             torsion: g * j / l0,
         }
     }
-
-    /// Axial spring constant E_b A / L0 (N/m).
-    pub fn axial_spring(&self, l0: f64) -> f64 {
-        self.axial / l0
-    }
 }
 
 /// Current geometry of a bond: chord and the two end frames, in world coordinates.

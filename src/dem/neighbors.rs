@@ -111,12 +111,6 @@ impl CellGrid {
         (c.x as i64, c.y as i64, c.z as i64)
     }
 
-    /// The points binned in cell `k`.
-    #[inline]
-    fn cell_points(&self, k: (i64, i64, i64)) -> &[u32] {
-        &self.entries[self.cell_range(k)]
-    }
-
     /// Positions in `entries` of the points binned in cell `k`.
     #[inline]
     fn cell_range(&self, k: (i64, i64, i64)) -> std::ops::Range<usize> {
@@ -141,20 +135,6 @@ impl CellGrid {
             },
         };
         start as usize..end as usize
-    }
-
-    /// Calls `visit(j)` for every binned point in the 27 cells around `p`, cells in a fixed order.
-    pub fn for_each_near(&self, p: DVec3, mut visit: impl FnMut(u32)) {
-        let (cx, cy, cz) = Self::key(p, self.cell);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    self.cell_points((cx + dx, cy + dy, cz + dz))
-                        .iter()
-                        .for_each(|&j| visit(j));
-                }
-            }
-        }
     }
 
     /// All pairs (i < j) accepted by `accept(i, j, distance)`, sorted by (i, j); the grid's cell

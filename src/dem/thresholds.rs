@@ -79,8 +79,9 @@ mod tests {
 
     #[test]
     fn weibull_moments_match_analytic() {
-        // 1e5 draws: the standard error of the mean is sd/sqrt(n) ~ 0.04% of the mean for m = 10,
-        // so 1% is a > 20-sigma bound on both moments.
+        // 1e5 draws (the brief's check): the mean's standard error is sd / sqrt(n) ~ 0.04% of
+        // the mean for m = 10, so 1% is a 25-sigma bound; the variance's relative standard
+        // error is sqrt((kurtosis - 1) / n) ~ 0.5%, so 1% is a 2-sigma bound, for this fixed seed.
         let law = ThresholdLaw {
             strain_scale: 0.02,
             bending_scale: 3.5f64.to_radians(),

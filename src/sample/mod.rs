@@ -77,16 +77,6 @@ impl BondLabel {
     pub fn parse(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|l| l.as_str() == s)
     }
-
-    /// The label a bond between two particles gets from their phases and grains.
-    pub fn between(pa: Phase, ga: i64, pb: Phase, gb: i64) -> Self {
-        match (pa, pb) {
-            (Phase::Amorphous, Phase::Amorphous) => BondLabel::Amorphous,
-            (Phase::Crystalline, Phase::Crystalline) if ga == gb => BondLabel::Crystalline,
-            (Phase::Crystalline, Phase::Crystalline) => BondLabel::InterCrystalline,
-            _ => BondLabel::AmorphousCrystalline,
-        }
-    }
 }
 
 /// One bond of a sample: particle indices with `i < j`, label, and optional rest length (m).
@@ -149,29 +139,10 @@ impl Sample {
         self.radius.iter().map(|r| sphere_mass(*r, density)).sum()
     }
 
-    /// Radius (m) of the smallest origin-centred sphere about the centroid containing all particles.
-    pub fn outer_radius(&self) -> f64 {
-        let c = self.centroid();
-        self.position
-            .iter()
-            .zip(&self.radius)
-            .map(|(p, r)| (*p - c).length() + r)
-            .fold(0.0, f64::max)
-    }
-
     /// Rest length of bond `b`: the stored one, else the current distance.
     pub fn rest_length(&self, b: &SampleBond) -> f64 {
         b.rest_length
             .unwrap_or_else(|| (self.position[b.j as usize] - self.position[b.i as usize]).length())
-    }
-
-    /// Number of bonds carrying each label, in [`BondLabel::ALL`] order.
-    pub fn label_counts(&self) -> [usize; 4] {
-        let mut n = [0; 4];
-        for b in &self.bonds {
-            n[b.label as usize] += 1;
-        }
-        n
     }
 }
 
