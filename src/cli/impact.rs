@@ -104,7 +104,7 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     ));
     let start = Instant::now();
     let outcome = impact.run(a.thermo_every, |sim, th| {
-        bar.set_position((sim.time * 1e9) as u64);
+        bar.set_position((sim.time * 1e9).round() as u64);
         bar.set_message(format!("broken bonds {}", th.broken_bonds));
         thermo.write(th)
     })?;
@@ -166,7 +166,7 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
 
 /// A bar over simulated time (ns) on a terminal; hidden otherwise.
 fn progress_bar(max_time_s: f64) -> ProgressBar {
-    let bar = ProgressBar::new((max_time_s * 1e9) as u64);
+    let bar = ProgressBar::new((max_time_s * 1e9).round() as u64);
     if !std::io::stderr().is_terminal() {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
