@@ -255,8 +255,9 @@ impl VerletList {
     /// True once some pair may have come closer than the build distance minus the skin.
     ///
     /// A pair's distance changes by at most |dx_i - u| + |dx_j - u| for any common shift u, so
-    /// the list is stale once max |dx_i - u| > skin / 2; u is the centre of the displacements'
-    /// bounding box, which makes a rigid translation (the whole sample flying) free.
+    /// the list is stale once the two largest |dx - u| add up to more than the skin; u is the
+    /// centre of the displacements' bounding box, which makes a rigid translation (the whole
+    /// sample flying) free.
     pub fn is_stale(&self, x: &[DVec3]) -> bool {
         const CHUNK: usize = 4096;
         let boxes: Vec<(DVec3, DVec3)> = x
@@ -278,20 +279,47 @@ impl VerletList {
             |acc, b| (acc.0.min(b.0), acc.1.max(b.1)),
         );
         let u = 0.5 * (lo + hi);
-        let limit2 = 0.25 * self.skin * self.skin;
-        x.par_chunks(CHUNK)
+        // The two largest squared displacements (a max-2 is independent of the order).
+        let top2 = |t: (f64, f64), d: f64| {
+            if d > t.0 { (d, t.0) } else { (t.0, t.1.max(d)) }
+        };
+        let tops: Vec<(f64, f64)> = x
+            .par_chunks(CHUNK)
             .zip(self.reference.par_chunks(CHUNK))
-            .any(|(a, b)| {
-                a.iter().zip(b).fold(false, |stale, (p, r)| {
-                    stale | ((*p - *r - u).length_squared() > limit2)
+            .map(|(a, b)| {
+                a.iter().zip(b).fold((0.0, 0.0), |t, (p, r)| {
+                    top2(t, (*p - *r - u).length_squared())
                 })
             })
+            .collect();
+        let (d1, d2) = tops.iter().fold((0.0, 0.0), |t, c| top2(top2(t, c.0), c.1));
+        d1.sqrt() + d2.sqrt() > self.skin
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn staleness_uses_the_two_largest_relative_displacements() {
+        let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
+        let radius = vec![0.1; 10];
+        let list = VerletList::build(&x, &radius, 0.4, |_, _| false);
+        let moved = |shifts: &[(usize, DVec3)]| {
+            let mut y: Vec<DVec3> = x.iter().map(|p| *p + DVec3::new(0.0, 5.0, 0.0)).collect();
+            for &(k, d) in shifts {
+                y[k] += d;
+            }
+            list.is_stale(&y)
+        };
+        // A rigid translation is free; one particle may use almost the whole skin, since its
+        // partner can only have moved as much as the second largest displacement.
+        assert!(!moved(&[]));
+        assert!(!moved(&[(3, DVec3::new(0.39, 0.0, 0.0))]));
+        assert!(!moved(&[(3, DVec3::X * 0.2), (4, -DVec3::X * 0.19)]));
+        assert!(moved(&[(3, DVec3::X * 0.2), (4, -DVec3::X * 0.21)]));
+    }
 
     #[test]
     fn pairs_match_brute_force() {
