@@ -8,12 +8,12 @@
 //! and its pair, if still close, joins the Verlet list. The laws are the generic ones of their
 //! own modules evaluated in lanes; each lane is bit-identical to the scalar evaluation.
 
-use glam::{DMat3, DVec3};
+use glam::{DQuat, DVec3};
 
 use super::beam::{BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule};
 use super::hertz::{ContactCoefficients, contact_law};
 use super::incidence::PairForce;
-use super::lanes::{F4, Lanes, V3};
+use super::lanes::{F4, Lanes, V3, rotate};
 use super::state::{Bonds, Particles};
 use crate::params::Params;
 
@@ -25,8 +25,8 @@ pub struct BondStage<'a> {
     pub v: &'a [DVec3],
     /// Half-step angular velocities.
     pub w: &'a [DVec3],
-    /// Rotation matrices (body to world).
-    pub rot: &'a [DMat3],
+    /// Orientations (body to world).
+    pub q: &'a [DQuat],
     /// Radii.
     pub radius: &'a [f64],
     /// Bond slots.
@@ -70,7 +70,7 @@ impl<'a> BondStage<'a> {
             x: &particles.x,
             v: &particles.v,
             w: &particles.w,
-            rot: &particles.rot,
+            q: &particles.q,
             radius: &particles.radius,
             bonds,
             contact,
@@ -128,7 +128,7 @@ impl<'a> BondStage<'a> {
         assert!(
             self.v.len() == np
                 && self.w.len() == np
-                && self.rot.len() == np
+                && self.q.len() == np
                 && self.radius.len() == np
         );
         let ends_ok = b.i[first..first + n]
@@ -141,7 +141,7 @@ impl<'a> BondStage<'a> {
             "too many particles for 32-bit gathers"
         );
         const _: () =
-            assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DMat3>() == 72);
+            assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DQuat>() == 32);
         let mut k = 0;
         while k < n {
             let valid = (n - k).min(L::N);
@@ -164,9 +164,9 @@ impl<'a> BondStage<'a> {
         let normal: V3<L> = V3::pack(L::lanes(|l| at(&b.normal, s[l])));
         // SAFETY (all gathers): `chunk` asserted every bond end below the particle count and
         // the flattened arrays' lengths below i32::MAX.
-        let rot_flat = flat9(self.rot);
-        let (ei, yi) = rotate_pair(unsafe { mat3::<L>(rot_flat, &ii) }, axis, normal);
-        let (ej, yj) = rotate_pair(unsafe { mat3::<L>(rot_flat, &jj) }, axis, normal);
+        let q_flat = flat4(self.q);
+        let (ei, yi) = rotate_pair(unsafe { quat::<L>(q_flat, &ii) }, axis, normal);
+        let (ej, yj) = rotate_pair(unsafe { quat::<L>(q_flat, &jj) }, axis, normal);
         let xi: V3<L> = unsafe { vec3(flat3(self.x), &ii) };
         let xj: V3<L> = unsafe { vec3(flat3(self.x), &jj) };
         let frames = BeamFrames {
@@ -297,14 +297,10 @@ fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
     }
 }
 
-/// The bond frame's x and y axes turned by each lane's particle rotation matrix.
+/// The bond frame's x and y axes turned by each lane's particle orientation.
 #[inline(always)]
-fn rotate_pair<L: Lanes>(cols: [V3<L>; 3], axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
-    let [c0, c1, c2] = cols;
-    (
-        c0.scale(axis.x) + c1.scale(axis.y) + c2.scale(axis.z),
-        c0.scale(normal.x) + c1.scale(normal.y) + c2.scale(normal.z),
-    )
+fn rotate_pair<L: Lanes>(q: (V3<L>, L), axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
+    (rotate(q.0, q.1, axis), rotate(q.0, q.1, normal))
 }
 
 /// The f64 components of an array of vectors, in order.
@@ -314,11 +310,11 @@ fn flat3(v: &[DVec3]) -> &[f64] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), 3 * v.len()) }
 }
 
-/// The f64 components of an array of matrices (column-major), in order.
+/// The f64 components (x, y, z, w) of an array of quaternions, in order.
 #[inline(always)]
-fn flat9(m: &[DMat3]) -> &[f64] {
-    // SAFETY: DMat3 is three DVec3 columns with no padding.
-    unsafe { std::slice::from_raw_parts(m.as_ptr().cast::<f64>(), 9 * m.len()) }
+fn flat4(q: &[DQuat]) -> &[f64] {
+    // SAFETY: DQuat is four f64 (x, y, z, w) with no padding.
+    unsafe { std::slice::from_raw_parts(q.as_ptr().cast::<f64>(), 4 * q.len()) }
 }
 
 /// Each lane's particle vector `flat[3p..3p+3]`.
@@ -337,19 +333,23 @@ unsafe fn vec3<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> V3<L> {
     }
 }
 
-/// Each lane's rotation matrix columns.
+/// Each lane's orientation as (vector part, scalar part).
 ///
 /// # Safety
-/// As [`Lanes::gather`] with stride 9.
+/// As [`Lanes::gather`] with stride 4.
 #[inline(always)]
-unsafe fn mat3<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> [V3<L>; 3] {
+unsafe fn quat<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> (V3<L>, L) {
     // SAFETY: forwarded to the caller.
-    let g = |o: usize| unsafe { L::gather(flat, p, 9, o) };
-    [
-        V3::new(g(0), g(1), g(2)),
-        V3::new(g(3), g(4), g(5)),
-        V3::new(g(6), g(7), g(8)),
-    ]
+    unsafe {
+        (
+            V3::new(
+                L::gather(flat, p, 4, 0),
+                L::gather(flat, p, 4, 1),
+                L::gather(flat, p, 4, 2),
+            ),
+            L::gather(flat, p, 4, 3),
+        )
+    }
 }
 
 /// tan theta from (sin, cos) where theta < pi/2, infinite beyond: an upper bound of theta.
@@ -403,7 +403,6 @@ mod tests {
             p.v[a] = DVec3::new(rnd(), rnd(), rnd());
             p.w[a] = 1e3 * DVec3::new(rnd(), rnd(), rnd());
             p.q[a] = DQuat::from_scaled_axis(0.05 * DVec3::new(rnd(), rnd(), rnd()));
-            p.rot[a] = DMat3::from_quat(p.q[a]);
         }
         for k in (0..sim.bonds.len()).step_by(7) {
             sim.bonds.broken[k] = true;
@@ -449,7 +448,7 @@ mod tests {
             let b = &sim.bonds;
             for (k, got) in fast.iter().enumerate() {
                 let (i, j) = (b.i[k] as usize, b.j[k] as usize);
-                let g = b.geometry(k, &p.x, &p.rot);
+                let g = b.geometry(k, &p.x, &p.q);
                 let beam = crate::dem::beam::beam_bond(&g, b.rest_length[k], &b.stiffness[k]);
                 let broke_now = rf.broke.iter().any(|&(s, _)| s as usize == k);
                 let mut want = PairForce::default();

@@ -160,7 +160,7 @@ pub trait Lanes: Real {
     fn to_array(self) -> Self::Arr<f64>;
 
     /// `flat[stride * p[l] + offset]` in lane `l`: one component of an array of structs of
-    /// `stride` f64 each (vectors: 3, rotation matrices: 9).
+    /// `stride` f64 each (vectors: 3, quaternions: 4).
     ///
     /// # Safety
     /// Every `stride * p[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
@@ -249,6 +249,15 @@ impl<T: Real> V3<T> {
             z: c.select_gt(rhs, a.z, b.z),
         }
     }
+}
+
+/// `v` turned by the unit quaternion with vector part `qv` and scalar part `qw`:
+/// t = 2 qv x v, v' = v + qw t + qv x t. One formula for scalars and lanes, so the step
+/// kernel and the scalar diagnostics turn the bond frames identically.
+#[inline(always)]
+pub fn rotate<T: Real>(qv: V3<T>, qw: T, v: V3<T>) -> V3<T> {
+    let t = qv.cross(v).scale(T::splat(2.0));
+    v + t.scale(qw) + qv.cross(t)
 }
 
 impl<T: Real> Add for V3<T> {

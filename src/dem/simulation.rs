@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use glam::{DMat3, DVec3};
+use glam::DVec3;
 use rayon::prelude::*;
 
 use super::beam::{BeamStiffness, BreakMode, beam_bond};
@@ -348,7 +348,7 @@ impl Simulation {
         self.dissipation = bonded_diss + free_diss + plate_diss;
     }
 
-    /// Stage 1: half kick, drift, rotate; refreshes the rotation matrices.
+    /// Stage 1: half kick, drift, rotate.
     fn integrate_first_half(&mut self) {
         let dt = self.params.run.time_step_s;
         let p = &mut self.particles;
@@ -356,9 +356,8 @@ impl Simulation {
         p.x.par_chunks_mut(CHUNK)
             .zip(p.q.par_chunks_mut(CHUNK))
             .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
-            .zip(p.rot.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(c, (((x, q), (v, w)), rot))| {
+            .for_each(|(c, ((x, q), (v, w)))| {
                 let base = c * CHUNK;
                 for k in 0..x.len() {
                     let a = base + k;
@@ -372,7 +371,6 @@ impl Simulation {
                         0.5 * dt,
                     );
                     drift_rotate(&mut x[k], &mut q[k], v[k], w[k], dt);
-                    rot[k] = DMat3::from_quat(q[k]);
                 }
             });
     }
@@ -461,14 +459,14 @@ impl Simulation {
 
     /// Elastic energy stored in the intact bonds, J (a deterministic chunked sum).
     pub fn bond_energy(&self) -> f64 {
-        let (x, rot, b) = (&self.particles.x, &self.particles.rot, &self.bonds);
+        let (x, q, b) = (&self.particles.x, &self.particles.q, &self.bonds);
         let parts: Vec<f64> = (0..b.len().div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 (c * CHUNK..((c + 1) * CHUNK).min(b.len()))
                     .filter(|&k| !b.broken[k])
                     .map(|k| {
-                        beam_bond(&b.geometry(k, x, rot), b.rest_length[k], &b.stiffness[k]).energy
+                        beam_bond(&b.geometry(k, x, q), b.rest_length[k], &b.stiffness[k]).energy
                     })
                     .sum::<f64>()
             })

@@ -1,8 +1,9 @@
 //! Simulation state as struct-of-arrays indexed by dense particle and bond ids.
 
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DQuat, DVec3};
 
 use super::beam::{BeamGeometry, BeamStiffness};
+use super::lanes::{V3, rotate};
 use crate::sample::{BondLabel, Sample, sphere_mass};
 
 /// Particle state. Orientations start at the identity, so body and world frames coincide at t = 0.
@@ -14,10 +15,8 @@ pub struct Particles {
     pub v: Vec<DVec3>,
     /// Angular velocities, rad/s.
     pub w: Vec<DVec3>,
-    /// Orientations (body to world).
+    /// Orientations (body to world), unit quaternions.
     pub q: Vec<DQuat>,
-    /// Rotation matrices of `q`, refreshed once per step for the bond loop.
-    pub rot: Vec<DMat3>,
     /// Total force of the current step, N.
     pub f: Vec<DVec3>,
     /// Total torque of the current step, N m.
@@ -42,7 +41,6 @@ impl Particles {
             v: vec![DVec3::ZERO; n],
             w: vec![DVec3::ZERO; n],
             q: vec![DQuat::IDENTITY; n],
-            rot: vec![DMat3::IDENTITY; n],
             f: vec![DVec3::ZERO; n],
             t: vec![DVec3::ZERO; n],
             radius: sample.radius.clone(),
@@ -159,16 +157,18 @@ impl Bonds {
         self.broken.push(false);
     }
 
-    /// The bond's current geometry from particle positions and rotation matrices.
+    /// The bond's current geometry from particle positions and orientations.
     #[inline]
-    pub fn geometry(&self, b: usize, x: &[DVec3], rot: &[DMat3]) -> BeamGeometry {
+    pub fn geometry(&self, b: usize, x: &[DVec3], q: &[DQuat]) -> BeamGeometry {
         let (i, j) = (self.i[b] as usize, self.j[b] as usize);
+        let turn =
+            |q: DQuat, v: DVec3| -> DVec3 { rotate(V3::new(q.x, q.y, q.z), q.w, v.into()).into() };
         BeamGeometry {
             chord: x[j] - x[i],
-            e_i: rot[i] * self.axis[b],
-            y_i: rot[i] * self.normal[b],
-            e_j: rot[j] * self.axis[b],
-            y_j: rot[j] * self.normal[b],
+            e_i: turn(q[i], self.axis[b]),
+            y_i: turn(q[i], self.normal[b]),
+            e_j: turn(q[j], self.axis[b]),
+            y_j: turn(q[j], self.normal[b]),
         }
     }
 
