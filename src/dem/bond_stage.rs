@@ -1,6 +1,6 @@
 //! Stage 3 kernel: every bond slot, four or eight at a time in SIMD lanes.
 //!
-//! A slot holds an intact bond or a bond broken since the last neighbour rebuild. For an intact
+//! A slot holds an intact bond or a bond broken since the last compaction. For an intact
 //! bond the kernel evaluates the beam law ([`super::beam`]) with its breaking rule and, when the
 //! two particles overlap, their Hertz contact ([`super::hertz`]); pairs that have a bond slot
 //! are left out of the Verlet list, so their contact is computed here, from the chord the beam
