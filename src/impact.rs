@@ -141,6 +141,7 @@ impl Impact {
         let dt = self.sim.params.run.time_step_s;
         let initial = self.sim.thermo();
         observe(&self.sim, &initial)?;
+        let mut last = initial;
         let end_reason = loop {
             if let Some(t0) = self.sim.first_contact {
                 let last = self.sim.last_break().map_or(t0, |b| b.max(t0));
@@ -155,12 +156,17 @@ impl Impact {
             if self.sim.steps.is_multiple_of(thermo_every) {
                 let th = self.thermo_checked()?;
                 observe(&self.sim, &th)?;
+                last = th;
             }
         };
-        let final_thermo = self.thermo_checked()?;
-        if !self.sim.steps.is_multiple_of(thermo_every) {
-            observe(&self.sim, &final_thermo)?;
-        }
+        // The last row is written once, whether or not the final step is a thermo step.
+        let final_thermo = if last.time == self.sim.time {
+            last
+        } else {
+            let th = self.thermo_checked()?;
+            observe(&self.sim, &th)?;
+            th
+        };
         let p = &self.sim.particles;
         let fragments = find_fragments(&p.mass, &p.x, &p.v, self.sim.intact_bonds());
         let stats = FragmentStats::from_fractions(fragments.iter().map(|f| f.mass_fraction));

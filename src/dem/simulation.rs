@@ -139,7 +139,6 @@ pub struct Simulation {
     plate_coeff: ContactCoefficients,
     skin: f64,
     new_breaks: Vec<(u32, BreakMode)>,
-    dissipation: f64,
 }
 
 impl Simulation {
@@ -217,7 +216,6 @@ impl Simulation {
             plate_coeff,
             skin: params.run.neighbor_skin * 2.0 * r_max,
             new_breaks: Vec::new(),
-            dissipation: 0.0,
         };
         sim.check_time_step(0.0)?;
         sim.rebuild_neighbors();
@@ -313,8 +311,7 @@ impl Simulation {
         lap(&mut t.contacts);
         let plate = self.gather_and_kick(true);
         lap(&mut t.gather);
-        self.update_ledger(bonded, free, plate);
-        self.ledger.damping_loss += self.dissipation * dt;
+        self.update_ledger(bonded, free, plate, dt);
         self.time += dt;
         self.steps += 1;
         if self.first_contact.is_none() && self.ledger.plate_contacts > 0 {
@@ -330,7 +327,7 @@ impl Simulation {
         let bonded = self.compute_bonds(0.0);
         let free = self.compute_contacts();
         let plate = self.gather_and_kick(false);
-        self.update_ledger(bonded, free, plate);
+        self.update_ledger(bonded, free, plate, 0.0);
         self.record_breaks();
     }
 
@@ -339,13 +336,15 @@ impl Simulation {
         (fracture, bonded_energy, bonded_diss, bonded_n): (f64, f64, f64, usize),
         (free_energy, free_diss, free_n): (f64, f64, usize),
         (plate_energy, plate_diss, plate_force, n_plate): (f64, f64, f64, usize),
+        dt: f64,
     ) {
         self.ledger.fracture_loss += fracture;
         self.ledger.contact_energy = bonded_energy + free_energy + plate_energy;
         self.ledger.plate_force = plate_force;
         self.ledger.plate_contacts = n_plate;
         self.ledger.particle_contacts = bonded_n + free_n;
-        self.dissipation = bonded_diss + free_diss + plate_diss;
+        // Damping and friction dissipate at the half-step velocities over the step dt.
+        self.ledger.damping_loss += (bonded_diss + free_diss + plate_diss) * dt;
     }
 
     /// Stage 1: half kick, drift, rotate.
