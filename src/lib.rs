@@ -12,6 +12,7 @@ pub mod error;
 pub mod impact;
 pub mod output;
 pub mod params;
+pub mod plot;
 pub mod sample;
 
 pub use error::{Error, Result};
