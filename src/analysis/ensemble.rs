@@ -1,0 +1,53 @@
+//! The per-run data an ensemble analysis reads: what a campaign stores for each finished impact.
+//!
+//! Positions and directions are in the impact frame: the impact axis is z (the sample moves
+//! towards -z onto the plate z = 0) and passes through x = y = 0, the sample's centroid at
+//! launch. The campaign database (`campaign::db`) writes and reads these records; the analysis
+//! (`analysis::stats` and friends) consumes them.
+
+use glam::DVec3;
+
+use crate::sample::BondLabel;
+
+/// One broken bond, as recorded at the moment it broke.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BreakRecord {
+    /// Time of the break, s.
+    pub time_s: f64,
+    /// Bond midpoint at the break, m (impact frame).
+    pub position: DVec3,
+    /// Unit chord direction i -> j at the break.
+    pub direction: DVec3,
+    /// The bond's label.
+    pub label: BondLabel,
+}
+
+/// One finished impact of a campaign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    /// The sample's name in the campaign (unique per campaign, e.g. "crystalline-12.7mm").
+    pub sample: String,
+    /// Microstructure: `crystalline`, `amorphous`, `multiphase`, or `folder` for a sample read
+    /// from disk.
+    pub kind: String,
+    /// Collision energy K, J.
+    pub energy_j: f64,
+    /// Realization index at this energy, 0-based.
+    pub realization: u32,
+    /// Realization seed (Weibull thresholds).
+    pub seed: u64,
+    /// Sample mass M, kg.
+    pub mass_kg: f64,
+    /// Bonds at the start.
+    pub n_bonds: usize,
+    /// Bonds broken.
+    pub broken_bonds: usize,
+    /// m_1st / M.
+    pub largest_fragment_mass_fraction: f64,
+    /// m_2 / m_1 of the fragments other than the largest.
+    pub m21: f64,
+    /// Every fragment's mass over M (lone particles included), largest first.
+    pub fragment_mass_fractions: Vec<f64>,
+    /// Every broken bond, in the order they broke.
+    pub breaks: Vec<BreakRecord>,
+}
