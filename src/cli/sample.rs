@@ -6,7 +6,8 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 
 use shatter::params::Params;
-use shatter::sample::{Sample, crystalline, io, orientation::parse_orientation};
+use shatter::sample::stats::SampleStats;
+use shatter::sample::{Sample, amorphous, crystalline, io, multiphase, orientation::parse_orientation};
 
 #[derive(Args)]
 pub struct SampleArgs {
@@ -18,6 +19,33 @@ pub struct SampleArgs {
 enum SampleKind {
     /// hcp lattice trimmed to a sphere, nearest neighbours bonded (the paper's type I).
     Crystalline(CrystallineCmd),
+    /// Random packing in a shrinking confinement, Voronoi-bonded (the paper's type II).
+    Amorphous(PackedCmd),
+    /// Polyhedral crystallites in an amorphous matrix, paper Appendix A (the paper's type III).
+    Multiphase(PackedCmd),
+}
+
+#[derive(Args)]
+struct PackedCmd {
+    #[command(flatten)]
+    generator: PackedArgs,
+    /// Output sample folder (particles.csv, bonds.csv, sample.json).
+    #[arg(short, long)]
+    out: PathBuf,
+}
+
+/// Options of the amorphous and multiphase generators, shared with `shatter impact`.
+#[derive(Args, Clone, Debug)]
+pub struct PackedArgs {
+    /// Sphere radius, mm.
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
+    pub radius_mm: f64,
+    /// Generator seed: the same seed gives the same sample.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Parameter file (TOML): [elements], [packing] and [grains] shape the sample.
+    #[arg(long)]
+    pub params: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -62,20 +90,38 @@ pub fn load_params(path: &Option<PathBuf>) -> anyhow::Result<Params> {
 }
 
 pub fn run(args: SampleArgs) -> anyhow::Result<()> {
-    match args.kind {
+    let (sample, stats, out) = match args.kind {
         SampleKind::Crystalline(c) => {
             let params = load_params(&c.generator.params)?;
+            let started = std::time::Instant::now();
             let s = c.generator.generate(&params)?;
-            io::write_sample(&s, &c.out).context("writing the sample folder")?;
-            println!(
-                "crystalline sample: radius {} mm, {} particles, {} bonds ({:.3} per particle) -> {}",
-                c.generator.radius_mm,
-                s.len(),
-                s.bonds.len(),
-                s.bonds.len() as f64 / s.len() as f64,
-                c.out.display()
-            );
-            Ok(())
+            let mut stats =
+                SampleStats::measure(&s, "crystalline", c.generator.radius_mm * 1e-3, None);
+            stats.generation_time_s = started.elapsed().as_secs_f64();
+            (s, stats, c.out)
         }
-    }
+        SampleKind::Amorphous(c) => {
+            let params = load_params(&c.generator.params)?;
+            let (s, stats) = amorphous::amorphous_sphere(
+                c.generator.radius_mm * 1e-3,
+                &params,
+                c.generator.seed,
+            )?;
+            (s, stats, c.out)
+        }
+        SampleKind::Multiphase(c) => {
+            let params = load_params(&c.generator.params)?;
+            let (s, stats) = multiphase::multiphase_sphere(
+                c.generator.radius_mm * 1e-3,
+                &params,
+                c.generator.seed,
+                Some(&c.out),
+            )?;
+            (s, stats, c.out)
+        }
+    };
+    io::write_sample(&sample, &out).context("writing the sample folder")?;
+    stats.write(&out)?;
+    println!("{}\n-> {}", stats.describe(), out.display());
+    Ok(())
 }

@@ -20,7 +20,7 @@ use super::neighbors::VerletList;
 use super::plate::plate_contact;
 use super::stability::{CriticalStep, bond_critical_step, contact_critical_step};
 use super::state::{Bonds, Particles};
-use super::thresholds::{ThresholdLaw, draw_thresholds};
+use super::thresholds::{ThresholdLaw, draw_thresholds_by_class};
 use crate::params::Params;
 use crate::sample::{BondLabel, Sample};
 use crate::{Error, Result};
@@ -150,13 +150,15 @@ impl Simulation {
             return Err(Error::InvalidInput("the sample has no particles".into()));
         }
         let particles = Particles::from_sample(sample, params.elements.density_kg_m3);
-        let beams = &params.beams;
-        let law = ThresholdLaw {
-            strain_scale: beams.strain_threshold,
-            bending_scale: beams.bending_threshold_deg.to_radians(),
-            shape: beams.weibull_shape,
-        };
-        let thresholds = draw_thresholds(&law, sample.bonds.len(), seed)?;
+        // Each bond label has its own material ([bonds.<label>] over [beams]).
+        let materials = BondLabel::ALL.map(|l| params.bonds.resolve(&params.beams, l));
+        let laws = materials.each_ref().map(|m| ThresholdLaw {
+            strain_scale: m.strain_threshold,
+            bending_scale: m.bending_threshold_deg.to_radians(),
+            shape: m.weibull_shape,
+        });
+        let class: Vec<usize> = sample.bonds.iter().map(|b| b.label as usize).collect();
+        let thresholds = draw_thresholds_by_class(&laws, &class, seed)?;
         let mut bonds = Bonds::default();
         for (k, (b, th)) in sample.bonds.iter().zip(thresholds).enumerate() {
             let chord = sample.position[b.j as usize] - sample.position[b.i as usize];
@@ -167,6 +169,7 @@ impl Simulation {
                     b.i, b.j
                 )));
             }
+            let beams = &materials[b.label as usize];
             let k_b = BeamStiffness::new(
                 beams.youngs_modulus_pa,
                 beams.shear_modulus_pa,

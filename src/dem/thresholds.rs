@@ -25,18 +25,40 @@ pub struct ThresholdLaw {
 
 /// Draws `(eps_th, theta_th)` for `n` bonds from the realization `seed`.
 pub fn draw_thresholds(law: &ThresholdLaw, n: usize, seed: u64) -> Result<Vec<(f64, f64)>> {
-    let strain = Weibull::new(law.strain_scale, law.shape)
-        .map_err(|e| Error::param("beams.strain_threshold", law.strain_scale, &e.to_string()))?;
-    let bending = Weibull::new(law.bending_scale, law.shape).map_err(|e| {
-        Error::param(
-            "beams.bending_threshold_deg",
-            law.bending_scale,
-            &e.to_string(),
-        )
-    })?;
+    draw_thresholds_by_class(&[*law], &vec![0; n], seed)
+}
+
+/// Draws `(eps_th, theta_th)` for bonds of several materials: bond k follows
+/// `laws[class[k]]`. One stream in bond order, strain then bending per bond, so a sample with
+/// a single material gets the same draws as [`draw_thresholds`].
+pub fn draw_thresholds_by_class(
+    laws: &[ThresholdLaw],
+    class: &[usize],
+    seed: u64,
+) -> Result<Vec<(f64, f64)>> {
+    let dists = laws
+        .iter()
+        .map(|law| {
+            let strain = Weibull::new(law.strain_scale, law.shape).map_err(|e| {
+                Error::param("beams.strain_threshold", law.strain_scale, &e.to_string())
+            })?;
+            let bending = Weibull::new(law.bending_scale, law.shape).map_err(|e| {
+                Error::param(
+                    "beams.bending_threshold_deg",
+                    law.bending_scale,
+                    &e.to_string(),
+                )
+            })?;
+            Ok((strain, bending))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    Ok((0..n)
-        .map(|_| (strain.sample(&mut rng), bending.sample(&mut rng)))
+    Ok(class
+        .iter()
+        .map(|&c| {
+            let (strain, bending) = &dists[c];
+            (strain.sample(&mut rng), bending.sample(&mut rng))
+        })
         .collect())
 }
 

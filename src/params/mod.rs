@@ -11,6 +11,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Error, Result};
 
+mod generator;
+mod materials;
+
+pub use generator::{GrainParams, PackingParams};
+pub use materials::{BeamOverride, BondMaterials};
+
 /// Spherical elements (paper Table I, "Spherical elements").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -159,6 +165,12 @@ pub struct Params {
     pub interaction: InteractionParams,
     /// Run control.
     pub run: RunParams,
+    /// Per-label beam materials (`[bonds.<label>]`), falling back to `[beams]`.
+    pub bonds: BondMaterials,
+    /// Amorphous packing (sample generation).
+    pub packing: PackingParams,
+    /// Multiphase grain packing (sample generation, Appendix A).
+    pub grains: GrainParams,
 }
 
 impl Params {
@@ -190,19 +202,10 @@ impl Params {
         positive("elements.density_kg_m3", e.density_kg_m3)?;
         positive("elements.youngs_modulus_pa", e.youngs_modulus_pa)?;
         poisson("elements.poisson_ratio", e.poisson_ratio)?;
-        let b = &self.beams;
-        positive("beams.youngs_modulus_pa", b.youngs_modulus_pa)?;
-        positive("beams.shear_modulus_pa", b.shear_modulus_pa)?;
-        positive("beams.diameter_m", b.diameter_m)?;
-        positive("beams.strain_threshold", b.strain_threshold)?;
-        in_range(
-            "beams.bending_threshold_deg",
-            b.bending_threshold_deg,
-            0.0,
-            180.0,
-            "a finite angle in (0, 180] degrees",
-        )?;
-        positive("beams.weibull_shape", b.weibull_shape)?;
+        validate_beams(&self.beams, "beams")?;
+        self.bonds.validate(&self.beams)?;
+        self.packing.validate()?;
+        self.grains.validate()?;
         let w = &self.plate;
         positive("plate.youngs_modulus_pa", w.youngs_modulus_pa)?;
         poisson("plate.poisson_ratio", w.poisson_ratio)?;
@@ -232,7 +235,24 @@ impl Params {
     }
 }
 
-fn positive(key: &str, v: f64) -> Result<()> {
+/// Validates one beam material; keys are named `<prefix>.<key>`.
+pub(crate) fn validate_beams(b: &BeamParams, prefix: &str) -> Result<()> {
+    let key = |k: &str| format!("{prefix}.{k}");
+    positive(&key("youngs_modulus_pa"), b.youngs_modulus_pa)?;
+    positive(&key("shear_modulus_pa"), b.shear_modulus_pa)?;
+    positive(&key("diameter_m"), b.diameter_m)?;
+    positive(&key("strain_threshold"), b.strain_threshold)?;
+    in_range(
+        &key("bending_threshold_deg"),
+        b.bending_threshold_deg,
+        0.0,
+        180.0,
+        "a finite angle in (0, 180] degrees",
+    )?;
+    positive(&key("weibull_shape"), b.weibull_shape)
+}
+
+pub(crate) fn positive(key: &str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
@@ -257,7 +277,7 @@ fn poisson(key: &str, v: f64) -> Result<()> {
 }
 
 /// Accepts `lo < v <= hi`.
-fn in_range(key: &str, v: f64, lo: f64, hi: f64, expected: &str) -> Result<()> {
+pub(crate) fn in_range(key: &str, v: f64, lo: f64, hi: f64, expected: &str) -> Result<()> {
     if v.is_finite() && v > lo && v <= hi {
         Ok(())
     } else {

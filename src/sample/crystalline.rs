@@ -45,10 +45,34 @@ pub fn hcp_sphere(radius: f64, diameter: f64, lattice_rotation: DQuat) -> Result
         )));
     }
     let a = diameter;
+    let position = hcp_sites(a, radius, lattice_rotation * default_lattice_orientation());
+    let n = position.len();
+    let grid = CellGrid::new(&position, 1.01 * a);
+    let bonds = grid
+        .pairs(&position, |_, _, d| d < 1.001 * a)
+        .into_iter()
+        .map(|(i, j)| SampleBond {
+            i,
+            j,
+            label: BondLabel::Crystalline,
+            rest_length: None,
+        })
+        .collect();
+    Ok(Sample {
+        position,
+        radius: vec![0.5 * diameter; n],
+        phase: vec![Phase::Crystalline; n],
+        grain: vec![0; n],
+        bonds,
+    })
+}
+
+/// Sites of an hcp lattice of nearest-neighbour spacing `a` (built with the c axis along z,
+/// then turned by `turn`) whose distance from the origin, a site, is at most `radius`.
+pub fn hcp_sites(a: f64, radius: f64, turn: DQuat) -> Vec<DVec3> {
     let h = a * (2.0f64 / 3.0).sqrt();
     let s3 = 3.0f64.sqrt();
     let b_shift = DVec3::new(0.5 * a, 0.5 * a / s3, 0.0);
-    let turn = lattice_rotation * default_lattice_orientation();
     let nk = (radius / h).ceil() as i64 + 1;
     let nj = (radius / (0.5 * s3 * a)).ceil() as i64 + 2;
     let ni = (radius / a).ceil() as i64 + nj / 2 + 2;
@@ -73,25 +97,7 @@ pub fn hcp_sphere(radius: f64, diameter: f64, lattice_rotation: DQuat) -> Result
             }
         }
     }
-    let n = position.len();
-    let grid = CellGrid::new(&position, 1.01 * a);
-    let bonds = grid
-        .pairs(&position, |_, _, d| d < 1.001 * a)
-        .into_iter()
-        .map(|(i, j)| SampleBond {
-            i,
-            j,
-            label: BondLabel::Crystalline,
-            rest_length: None,
-        })
-        .collect();
-    Ok(Sample {
-        position,
-        radius: vec![0.5 * diameter; n],
-        phase: vec![Phase::Crystalline; n],
-        grain: vec![0; n],
-        bonds,
-    })
+    position
 }
 
 #[cfg(test)]

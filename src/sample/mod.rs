@@ -4,9 +4,13 @@
 //! realization (Weibull thresholds are drawn when a simulation is set up). Generators live in
 //! submodules (`crystalline`, ...); [`io`] reads and writes the user-facing folder format.
 
+pub mod amorphous;
 pub mod crystalline;
 pub mod io;
 pub mod orientation;
+pub mod packing;
+pub mod stats;
+pub mod voronoi;
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
