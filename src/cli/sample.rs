@@ -7,7 +7,9 @@ use clap::{Args, Subcommand};
 
 use shatter::params::Params;
 use shatter::sample::stats::SampleStats;
-use shatter::sample::{Sample, amorphous, crystalline, io, multiphase, orientation::parse_orientation};
+use shatter::sample::{
+    Sample, amorphous, crystalline, io, multiphase, orientation::parse_orientation,
+};
 
 #[derive(Args)]
 pub struct SampleArgs {
@@ -111,12 +113,14 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
         }
         SampleKind::Multiphase(c) => {
             let params = load_params(&c.generator.params)?;
-            let (s, stats) = multiphase::multiphase_sphere(
+            let (s, stats, grains) = multiphase::multiphase_sphere(
                 c.generator.radius_mm * 1e-3,
                 &params,
                 c.generator.seed,
-                Some(&c.out),
             )?;
+            std::fs::create_dir_all(&c.out)
+                .with_context(|| format!("creating {}", c.out.display()))?;
+            grains.write(&c.out)?;
             (s, stats, c.out)
         }
     };

@@ -65,8 +65,12 @@ impl Default for PackingParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GrainParams {
-    /// Number of grains placed in the confining sphere. Appendix A: 100.
+    /// Number of grains in a sphere of `reference_radius_m`. Appendix A: 100. A sample of
+    /// radius R gets round(count (R / reference_radius_m)^3) grains (at least 1), so the grain
+    /// size is a property of the material, not of the sample.
     pub count: usize,
+    /// Radius the grain `count` refers to, m. Default 12.7 mm, the paper's sample size.
+    pub reference_radius_m: f64,
     /// Shapes in the pool (random convex hulls, each an individually stretched instance).
     pub pool_size: usize,
     /// Points on the unit sphere whose hull makes one pool shape.
@@ -101,13 +105,14 @@ impl Default for GrainParams {
     fn default() -> Self {
         Self {
             count: 100,
+            reference_radius_m: 12.7e-3,
             pool_size: 20,
             shape_vertices: 24,
             shape_stretch: 0.3,
             gev_location: 0.9,
             gev_scale: 0.2,
             gev_shape: -0.1,
-            initial_fraction: 0.18,
+            initial_fraction: 0.25,
             moves_per_grain: 200,
             ds: 0.02,
             dr: 0.02,
@@ -177,6 +182,13 @@ impl PackingParams {
 }
 
 impl GrainParams {
+    /// Grains in a sample of `radius` (m).
+    pub fn count_for(&self, radius: f64) -> usize {
+        ((self.count as f64) * (radius / self.reference_radius_m).powi(3))
+            .round()
+            .max(1.0) as usize
+    }
+
     /// Rejects impossible settings, naming the key.
     pub fn validate(&self) -> Result<()> {
         if !(1..=10_000).contains(&self.count) {
@@ -186,6 +198,7 @@ impl GrainParams {
                 "an integer in [1, 10000]",
             ));
         }
+        positive("grains.reference_radius_m", self.reference_radius_m)?;
         if self.pool_size == 0 {
             return Err(Error::param("grains.pool_size", 0, "at least 1"));
         }

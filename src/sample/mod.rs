@@ -6,9 +6,14 @@
 
 pub mod amorphous;
 pub mod crystalline;
+pub mod figures;
+pub mod gev;
+pub mod grains;
 pub mod io;
+pub mod multiphase;
 pub mod orientation;
 pub mod packing;
+pub mod polyhedron;
 pub mod stats;
 pub mod voronoi;
 

@@ -42,6 +42,10 @@ use crate::{Error, Result};
 /// while the wall still moves through the brief, shallower overlaps of gas collisions.
 const HOLD: f64 = 1.0;
 
+/// Growth holds while the largest pair overlap (over r_i + r_j) exceeds this multiple of
+/// `packing.inflation`, so static overlaps stay well inside what the inflation removes.
+const GROW_HOLD: f64 = 0.6;
+
 /// How the confinement and the mobile particles change during compression.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Schedule {
@@ -66,6 +70,8 @@ pub struct Packed {
     pub residual_kinetic: f64,
     /// Confining radius at the end, m (above the scheduled one where the packing jammed).
     pub wall: f64,
+    /// Radius scale the mobile particles reached (below 1 where the growth jammed and held).
+    pub grown: f64,
     /// Time step used, s.
     pub dt: f64,
     /// Steps taken.
@@ -165,9 +171,8 @@ pub fn pack(
     // catches up or a particle has moved too far: every overlapping pair is always in it.
     let growth_lead = 0.25 * skin / (2.0 * r_max);
     let total = p.compress_steps + p.settle_steps;
-    let at = |s: u64| (s as f64 / p.compress_steps as f64).min(1.0);
-    let scale_at = |s: u64| schedule.grow_start + (1.0 - schedule.grow_start) * at(s);
-        let radii = |g: f64| -> Vec<f64> {
+    let grow_rate = (1.0 - schedule.grow_start).max(0.0) / p.compress_steps as f64;
+    let radii = |g: f64| -> Vec<f64> {
         r_inf
             .iter()
             .zip(mobile)
@@ -181,19 +186,20 @@ pub fn pack(
     let mut buffer: Vec<PairForce> = Vec::new();
     let mut force = vec![DVec3::ZERO; n];
     let mut step: u64 = 0;
-    let mut r_now = radii(scale_at(0));
+    let mut grown = schedule.grow_start.min(1.0);
+    let mut r_now = radii(grown);
     let compute = |x: &[DVec3],
-                       v: &[DVec3],
-                       r_now: &[f64],
-                       wall: f64,
-                       list: &VerletList,
-                       buffer: &mut Vec<PairForce>,
-                       force: &mut [DVec3]| {
+                   v: &[DVec3],
+                   r_now: &[f64],
+                   wall: f64,
+                   list: &VerletList,
+                   buffer: &mut Vec<PairForce>,
+                   force: &mut [DVec3]| {
         buffer.resize(list.len(), PairForce::default());
-        buffer
+        let pair_overlap = buffer
             .par_iter_mut()
             .zip(list.first.par_iter().zip(&list.second))
-            .for_each(|(slot, (&a, &b))| {
+            .map(|(slot, (&a, &b))| {
                 let (a, b) = (a as usize, b as usize);
                 let body = |k: usize| Body {
                     x: x[k],
@@ -208,33 +214,41 @@ pub fn pack(
                     },
                     None => PairForce::default(),
                 };
-            });
-        force.par_iter_mut().enumerate().map(|(k, f)| {
-            *f = list.incidence.gather(k, buffer).0;
-            let d = x[k].length();
-            if inv_mass[k] > 0.0 && d > 0.0 && d + r_now[k] > wall {
-                let out = x[k] / d;
-                let body = Body {
-                    x: DVec3::new(0.0, 0.0, wall - d),
-                    v: DVec3::new(0.0, 0.0, -v[k].dot(out)),
-                    w: DVec3::ZERO,
-                    r: r_now[k],
-                };
-                if let Some(c) = plate_contact(&body, &coeff) {
-                    *f -= c.force_j.z * out;
+                let s = r_now[a] + r_now[b];
+                (s - (x[b] - x[a]).length()) / s
+            })
+            .reduce(|| 0.0, f64::max);
+        let wall_overlap = force
+            .par_iter_mut()
+            .enumerate()
+            .map(|(k, f)| {
+                *f = list.incidence.gather(k, buffer).0;
+                let d = x[k].length();
+                if inv_mass[k] > 0.0 && d > 0.0 && d + r_now[k] > wall {
+                    let out = x[k] / d;
+                    let body = Body {
+                        x: DVec3::new(0.0, 0.0, wall - d),
+                        v: DVec3::new(0.0, 0.0, -v[k].dot(out)),
+                        w: DVec3::ZERO,
+                        r: r_now[k],
+                    };
+                    if let Some(c) = plate_contact(&body, &coeff) {
+                        *f -= c.force_j.z * out;
+                    }
+                    return (d + r_now[k] - wall) / r_now[k];
                 }
-                return (d + r_now[k] - wall) / r_now[k];
-            }
-            0.0
-        }).reduce(|| 0.0, f64::max)
+                0.0
+            })
+            .reduce(|| 0.0, f64::max);
+        (wall_overlap, pair_overlap)
     };
-    let rebuild = |x: &[DVec3], s: u64, list: &mut VerletList, built_scale: &mut f64| {
-        let g = (scale_at(s) + growth_lead).min(1.0);
+    let rebuild = |x: &[DVec3], grown: f64, list: &mut VerletList, built_scale: &mut f64| {
+        let g = (grown + growth_lead).min(1.0);
         let r_list = radii(g);
         *list = VerletList::build(x, &r_list, skin, |i, j| !mobile[i] && !mobile[j]);
         *built_scale = g;
     };
-    rebuild(&x, 0, &mut list, &mut built_scale);
+    rebuild(&x, grown, &mut list, &mut built_scale);
     rebuilds += 1;
     // The wall follows the schedule, but holds while it presses into the packing by more than
     // `HOLD` of the inflation: a jammed packing is not crushed; the caller trims what lies
@@ -242,7 +256,8 @@ pub fn pack(
     let hold = HOLD * p.inflation;
     let wall_rate = (schedule.wall_start - schedule.wall_end).max(0.0) / p.compress_steps as f64;
     let mut wall = schedule.wall_start;
-    let mut wall_overlap = compute(&x, &v, &r_now, wall, &list, &mut buffer, &mut force);
+    let (mut wall_overlap, mut pair_overlap) =
+        compute(&x, &v, &r_now, wall, &list, &mut buffer, &mut force);
     let half = 0.5 * dt;
     while step < total {
         let tau = if step < p.compress_steps {
@@ -261,16 +276,19 @@ pub fn pack(
                 }
             });
         step += 1;
-        let g = scale_at(step);
-        if g > built_scale || list.is_stale(&x) {
-            rebuild(&x, step, &mut list, &mut built_scale);
+        if step <= p.compress_steps && pair_overlap < GROW_HOLD * p.inflation {
+            grown = (grown + grow_rate).min(1.0);
+        }
+        if grown > built_scale || list.is_stale(&x) {
+            rebuild(&x, grown, &mut list, &mut built_scale);
             rebuilds += 1;
         }
-        r_now = radii(g);
+        r_now = radii(grown);
         if wall_overlap < hold {
             wall = (wall - wall_rate).max(schedule.wall_end);
         }
-        wall_overlap = compute(&x, &v, &r_now, wall, &list, &mut buffer, &mut force);
+        (wall_overlap, pair_overlap) =
+            compute(&x, &v, &r_now, wall, &list, &mut buffer, &mut force);
         v.par_iter_mut()
             .zip(force.par_iter().zip(&inv_mass))
             .for_each(|(v, (f, &im))| {
@@ -306,6 +324,7 @@ pub fn pack(
         .fold(0.0, f64::max);
     Ok(Packed {
         wall,
+        grown,
         residual_kinetic: kinetic(&v) / k0,
         position: x,
         max_overlap,
