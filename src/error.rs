@@ -59,6 +59,36 @@ pub enum Error {
         /// What went non-finite.
         what: String,
     },
+    /// A campaign file is malformed, names an unknown key, or asks for something impossible.
+    #[error("campaign file {path}: {message}")]
+    CampaignFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the key (and the sample) involved and what would be accepted.
+        message: String,
+    },
+    /// A results folder already holds a different campaign (or a shard of one).
+    #[error(
+        "{path} holds campaign {stored}, not this one ({given}): the campaign file, its \
+         parameters or its samples changed; use another output folder, or the original campaign"
+    )]
+    CampaignMismatch {
+        /// The database (or results folder).
+        path: PathBuf,
+        /// Fingerprint stored there.
+        stored: String,
+        /// Fingerprint of the campaign asked for.
+        given: String,
+    },
+    /// A campaign database could not be read or written.
+    #[error("campaign database {path}")]
+    Database {
+        /// The database file.
+        path: PathBuf,
+        /// What SQLite said.
+        #[source]
+        source: rusqlite::Error,
+    },
     /// An input outside parameters and files is invalid (CLI option, orientation string, ...).
     #[error("{0}")]
     InvalidInput(String),

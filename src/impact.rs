@@ -9,6 +9,7 @@ use glam::{DQuat, DVec3};
 
 use crate::analysis::{Fragment, FragmentStats, find_fragments};
 use crate::dem::{Simulation, Thermo};
+use crate::output::Summary;
 use crate::params::Params;
 use crate::sample::Sample;
 use crate::{Error, Result};
@@ -177,6 +178,48 @@ impl Impact {
             final_thermo,
             initial_thermo: initial,
         })
+    }
+
+    /// The record `summary.json` holds for this finished impact; `shatter impact` and the
+    /// campaign runner both build it here. `sample` says where the sample came from,
+    /// `orientation_deg` is the "rx,ry,rz" text the orientation was parsed from, and
+    /// `wall_time_s` the wall-clock time of [`Impact::run`].
+    pub fn summary(
+        &self,
+        outcome: &ImpactOutcome,
+        sample: String,
+        orientation_deg: String,
+        wall_time_s: f64,
+    ) -> Summary {
+        let sim = &self.sim;
+        let e0 = outcome.initial_thermo.total;
+        Summary {
+            sample,
+            n_particles: sim.particles.len(),
+            n_bonds: sim.n_bonds_initial,
+            mass_kg: self.mass,
+            energy_j: self.energy,
+            velocity_m_s: self.velocity,
+            orientation_deg,
+            seed: self.seed,
+            broken_bonds: sim.broken_bonds(),
+            broken_fraction: sim.broken_bonds() as f64 / sim.n_bonds_initial.max(1) as f64,
+            n_fragments: outcome.stats.count,
+            largest_fragment_mass_fraction: outcome.stats.largest,
+            m21: outcome.stats.m21,
+            time_step_s: sim.params.run.time_step_s,
+            steps: sim.steps,
+            simulated_time_s: sim.time,
+            first_contact_s: sim.first_contact,
+            last_break_s: sim.last_break(),
+            wall_time_s,
+            stage_wall_s: sim.timers,
+            end_reason: outcome.end_reason.as_str().to_string(),
+            energy_balance_error: (outcome.final_thermo.total - e0).abs() / e0,
+            damping_loss_j: outcome.final_thermo.ledger.damping_loss,
+            fracture_loss_j: outcome.final_thermo.ledger.fracture_loss,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        }
     }
 
     fn thermo_checked(&self) -> Result<Thermo> {

@@ -9,9 +9,7 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use shatter::impact::{Impact, ImpactSpeed};
-use shatter::output::{
-    Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary,
-};
+use shatter::output::{ThermoWriter, write_breaks, write_fragments, write_params, write_summary};
 use shatter::sample::{io, orientation::parse_orientation};
 
 use super::sample::{CrystallineArgs, load_params};
@@ -111,37 +109,9 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
 
-    let sim = &impact.sim;
     write_fragments(&a.out, &outcome.fragments)?;
-    write_breaks(&a.out, &sim.breaks)?;
-    let e0 = outcome.initial_thermo.total;
-    let summary = Summary {
-        sample: source,
-        n_particles: sim.particles.len(),
-        n_bonds: sim.n_bonds_initial,
-        mass_kg: impact.mass,
-        energy_j: impact.energy,
-        velocity_m_s: impact.velocity,
-        orientation_deg: a.orientation.clone(),
-        seed: a.seed,
-        broken_bonds: sim.broken_bonds(),
-        broken_fraction: sim.broken_bonds() as f64 / sim.n_bonds_initial.max(1) as f64,
-        n_fragments: outcome.stats.count,
-        largest_fragment_mass_fraction: outcome.stats.largest,
-        m21: outcome.stats.m21,
-        time_step_s: sim.params.run.time_step_s,
-        steps: sim.steps,
-        simulated_time_s: sim.time,
-        first_contact_s: sim.first_contact,
-        last_break_s: sim.last_break(),
-        wall_time_s: wall,
-        stage_wall_s: sim.timers,
-        end_reason: outcome.end_reason.as_str().to_string(),
-        energy_balance_error: (outcome.final_thermo.total - e0).abs() / e0,
-        damping_loss_j: outcome.final_thermo.ledger.damping_loss,
-        fracture_loss_j: outcome.final_thermo.ledger.fracture_loss,
-        version: env!("CARGO_PKG_VERSION").to_string(),
-    };
+    write_breaks(&a.out, &impact.sim.breaks)?;
+    let summary = impact.summary(&outcome, source, a.orientation.clone(), wall);
     write_summary(&a.out, &summary)?;
     println!(
         "{} particles, {} bonds, K = {:.4} J (v = {:.2} m/s): {} bonds broken ({:.2}%), {} fragments, \

@@ -1,6 +1,7 @@
 //! Command-line interface: parsing (clap), thread pool, error reporting at the edge (anyhow).
 
 mod bench;
+mod campaign;
 mod impact;
 mod sample;
 
@@ -27,6 +28,11 @@ enum Command {
     Sample(sample::SampleArgs),
     /// Measure ns per bond-step and per particle-step.
     Bench(bench::BenchArgs),
+    /// Run or resume a campaign (samples x energies x realizations) into a results database;
+    /// `campaign merge` merges shard folders.
+    Campaign(campaign::CampaignArgs),
+    /// Write a campaign's runs.csv, fragments.csv and breaks.csv.
+    Export(campaign::ExportArgs),
 }
 
 /// Runs the command; errors are printed with their context and give exit code 1.
@@ -52,5 +58,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Impact(a) => impact::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Campaign(a) => campaign::run(a, rayon::current_num_threads()),
+        Command::Export(a) => campaign::export(a),
     })
 }

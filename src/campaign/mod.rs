@@ -1,0 +1,175 @@
+//! Ensemble campaigns: samples x energies x realizations, run in parallel, stored in SQLite,
+//! resumable, splittable into shards (issue 4).
+//!
+//! The steps, in order:
+//! 1. [`Prepared::load`] reads the campaign file ([`spec`]), its parameters, and makes every
+//!    sample ([`samples`]); anything wrong stops here, before a file is written.
+//! 2. [`Prepared::open_results`] creates (or, for the same campaign, reopens) the results
+//!    folder: `campaign.sqlite` ([`db`]), a copy of the campaign file (`campaign.toml`), the
+//!    resolved parameters (`params.toml`), and each sample as a sample folder with the resolved
+//!    parameters of its runs (`samples/<name>/{particles.csv, bonds.csv, params.toml}`).
+//! 3. [`Prepared::pending`] lists the runs of the shard not yet stored ([`plan`]).
+//! 4. [`runner::execute`] runs them; the caller commits each finished run.
+//!
+//! A run's seed is [`hash::run_seed`] of (base seed, sample name, energy, realization), so any
+//! run can be repeated alone:
+//! `shatter impact --sample DIR/samples/NAME --params DIR/samples/NAME/params.toml
+//! --energy-j K --seed SEED --orientation O` gives the stored results. Failed runs stay stored
+//! as failed and are not retried on resume unless asked (`retry_failed`).
+
+pub mod db;
+pub mod export;
+pub mod hash;
+pub mod plan;
+pub mod runner;
+pub mod samples;
+pub mod spec;
+
+use std::path::{Path, PathBuf};
+
+pub use db::{CampaignDb, DB_FILE, load_records};
+pub use plan::{PlannedRun, Shard};
+pub use spec::Campaign;
+
+use db::{CampaignRow, SampleRow};
+use samples::PreparedSample;
+
+use crate::output::write_params;
+use crate::sample::io;
+use crate::{Error, Result};
+
+/// A campaign with its samples made and its runs listed, ready to run.
+pub struct Prepared {
+    /// The resolved campaign.
+    pub campaign: Campaign,
+    /// Its samples, in the order of [`Campaign::samples`].
+    pub samples: Vec<PreparedSample>,
+    /// The sorted run list of the whole campaign.
+    pub runs: Vec<PlannedRun>,
+    /// Hex fingerprint: a hash of the resolved campaign (parameters included) and of every
+    /// sample's content. Two folders hold the same campaign exactly when it is equal.
+    pub fingerprint: String,
+    /// The campaign file's text, as read.
+    pub spec_text: String,
+}
+
+impl Prepared {
+    /// Reads the campaign file at `path` and makes its samples (step 1).
+    pub fn load(path: &Path) -> Result<Self> {
+        let spec_text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let campaign = Campaign::from_toml_str(&spec_text, path)?;
+        let samples = samples::prepare_all(&campaign, path)?;
+        let runs = plan::plan(&campaign);
+        let fingerprint = fingerprint(&campaign, &samples);
+        Ok(Self {
+            campaign,
+            samples,
+            runs,
+            fingerprint,
+            spec_text,
+        })
+    }
+
+    /// Creates or reopens the results folder `out` (step 2).
+    pub fn open_results(&self, out: &Path) -> Result<CampaignDb> {
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        let c = &self.campaign;
+        let row = CampaignRow {
+            fingerprint: self.fingerprint.clone(),
+            spec_toml: c.to_toml_string(),
+            params_toml: c.params.to_toml_string(),
+            run_count: self.runs.len(),
+        };
+        let sample_rows: Vec<SampleRow> = c
+            .samples
+            .iter()
+            .zip(&self.samples)
+            .map(|(s, p)| SampleRow {
+                name: s.name.clone(),
+                kind: s.kind.clone(),
+                source: p.description.clone(),
+                n_particles: p.sample.len(),
+                n_bonds: p.sample.bonds.len(),
+                content_hash: hash::hex(p.hash),
+                params_toml: s.params.to_toml_string(),
+            })
+            .collect();
+        let db = CampaignDb::create_or_resume(&out.join(DB_FILE), &row, &sample_rows)?;
+        write_if_missing(&out.join("campaign.toml"), &self.spec_text)?;
+        if !out.join("params.toml").exists() {
+            write_params(out, &c.params)?;
+        }
+        for (s, p) in c.samples.iter().zip(&self.samples) {
+            let dir = out.join("samples").join(&s.name);
+            if dir.is_dir() {
+                continue;
+            }
+            // Written under a temporary name and renamed, so a kill leaves no half folder.
+            let tmp = out.join("samples").join(format!(".{}.partial", s.name));
+            io::write_sample(&p.sample, &tmp)?;
+            write_params(&tmp, &s.params)?;
+            std::fs::rename(&tmp, &dir).map_err(|e| Error::io(&dir, e))?;
+        }
+        Ok(db)
+    }
+
+    /// The runs of `shard` not yet in `db`; with `retry_failed`, failed runs are listed again
+    /// (step 3).
+    pub fn pending(
+        &self,
+        db: &CampaignDb,
+        shard: Shard,
+        retry_failed: bool,
+    ) -> Result<Vec<PlannedRun>> {
+        let stored = db.stored_runs()?;
+        Ok(self
+            .runs
+            .iter()
+            .filter(|r| shard.contains(r.index))
+            .filter(|r| {
+                let key = (
+                    self.campaign.samples[r.sample].name.clone(),
+                    r.energy_j.to_bits(),
+                    r.realization,
+                );
+                match stored.get(&key) {
+                    None => true,
+                    Some(&ok) => retry_failed && !ok,
+                }
+            })
+            .cloned()
+            .collect())
+    }
+
+    /// The `shatter impact` command that repeats `run` alone in results folder `out`.
+    pub fn rerun_command(&self, out: &Path, run: &PlannedRun) -> String {
+        let s = &self.campaign.samples[run.sample];
+        let dir: PathBuf = out.join("samples").join(&s.name);
+        format!(
+            "shatter impact --sample {} --params {} --energy-j {} --seed {} --orientation {}",
+            dir.display(),
+            dir.join("params.toml").display(),
+            run.energy_j,
+            run.seed,
+            s.orientation
+        )
+    }
+}
+
+fn write_if_missing(path: &Path, text: &str) -> Result<()> {
+    if path.exists() {
+        return Ok(());
+    }
+    std::fs::write(path, text).map_err(|e| Error::io(path, e))
+}
+
+/// The campaign fingerprint: `h = fnv1a64(resolved campaign TOML)`, then
+/// `h = splitmix64(h ^ sample_hash)` for each sample in order, as 16 hex digits.
+pub fn fingerprint(c: &Campaign, samples: &[PreparedSample]) -> String {
+    let h = samples
+        .iter()
+        .fold(hash::fnv1a64(c.to_toml_string().as_bytes()), |h, s| {
+            hash::splitmix64(h ^ s.hash)
+        });
+    hash::hex(h)
+}

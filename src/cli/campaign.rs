@@ -1,0 +1,150 @@
+//! `shatter campaign`: run (or resume) a campaign; `shatter campaign merge`: merge shards;
+//! `shatter export`: the database as CSV.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use shatter::campaign::{DB_FILE, Prepared, Shard, db, export, runner};
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct CampaignArgs {
+    #[command(subcommand)]
+    command: Option<CampaignCommand>,
+    /// Campaign file (TOML): samples, energies, realizations, base seed, parameters.
+    #[arg(required = true)]
+    spec: Option<PathBuf>,
+    /// Results folder (campaign.sqlite, campaign.toml, params.toml, samples/).
+    #[arg(long, short, required = true)]
+    out: Option<PathBuf>,
+    /// Run only shard I of N: the runs whose index in the sorted run list is I modulo N.
+    #[arg(long, default_value = "0/1")]
+    shard: Shard,
+    /// Run again the runs stored as failed (they are kept as failed otherwise).
+    #[arg(long)]
+    retry_failed: bool,
+}
+
+#[derive(Subcommand)]
+enum CampaignCommand {
+    /// Merge the databases of shard folders of one campaign into the folder OUT.
+    Merge {
+        /// Output results folder (created, or extended when it holds the same campaign).
+        out: PathBuf,
+        /// Shard results folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+    },
+}
+
+#[derive(Args)]
+pub struct ExportArgs {
+    /// Results folder of a campaign: writes runs.csv, fragments.csv and breaks.csv into it.
+    dir: PathBuf,
+}
+
+pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
+    if let Some(CampaignCommand::Merge { out, shards }) = a.command {
+        let r = db::merge(&out, &shards)?;
+        println!(
+            "merged {} folders into {}: {} runs added, {} failed runs replaced, {} duplicates left out",
+            shards.len(),
+            out.join(DB_FILE).display(),
+            r.added,
+            r.replaced,
+            r.duplicates
+        );
+        return Ok(());
+    }
+    let (spec, out) = (
+        a.spec.expect("clap requires SPEC"),
+        a.out.expect("clap requires --out"),
+    );
+    let prepared = Prepared::load(&spec)?;
+    let mut store = prepared
+        .open_results(&out)
+        .with_context(|| format!("opening the results folder {}", out.display()))?;
+    let pending = prepared.pending(&store, a.shard, a.retry_failed)?;
+    let in_shard = prepared
+        .runs
+        .iter()
+        .filter(|r| a.shard.contains(r.index))
+        .count();
+    println!(
+        "campaign {}: {} runs, shard {}/{} holds {}, {} to run on {} threads -> {}",
+        prepared.fingerprint,
+        prepared.runs.len(),
+        a.shard.index,
+        a.shard.count,
+        in_shard,
+        pending.len(),
+        threads,
+        out.display()
+    );
+    let bar = progress_bar(pending.len() as u64);
+    let start = Instant::now();
+    let mut failed = 0usize;
+    let retry = a.retry_failed;
+    runner::execute(
+        &prepared.campaign,
+        &prepared.samples,
+        &pending,
+        threads,
+        |done| {
+            store.insert(&done, retry)?;
+            if let Err(e) = &done.result {
+                failed += 1;
+                bar.suspend(|| {
+                    eprintln!(
+                        "run failed (recorded): sample {} K = {} J realization {} seed {}: {e}",
+                        done.sample, done.energy_j, done.realization, done.seed
+                    )
+                });
+            }
+            bar.set_message(format!("{failed} failed"));
+            bar.inc(1);
+            Ok(())
+        },
+    )?;
+    bar.finish_and_clear();
+    let (ok, bad) = store.counts()?;
+    println!(
+        "ran {} runs ({} failed) in {:.1} s; {} holds {} ok and {} failed of {} runs",
+        pending.len(),
+        failed,
+        start.elapsed().as_secs_f64(),
+        store.path().display(),
+        ok,
+        bad,
+        prepared.runs.len()
+    );
+    Ok(())
+}
+
+pub fn export(a: ExportArgs) -> anyhow::Result<()> {
+    for (path, rows) in export::export(&a.dir)? {
+        println!("{rows} rows -> {}", path.display());
+    }
+    Ok(())
+}
+
+/// A bar over runs on a terminal; hidden otherwise.
+fn progress_bar(runs: u64) -> ProgressBar {
+    let bar = ProgressBar::new(runs);
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs, {msg}, ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_message("0 failed");
+    bar
+}
