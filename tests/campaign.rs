@@ -378,8 +378,12 @@ fn bad_campaign_files_fail_before_any_run() {
         "samples[1] ('crystalline-500mm') cannot be made",
     );
     bad_campaign(
-        &format!("{sample}radius_mm = 1.5\nenergies_j = [0.1]\n[samples.params]\n"),
-        "params",
+        &format!("{sample}radius_mm = 1.5\nenergies_j = [0.1]\n[samples.run]\n"),
+        "unknown field `run`",
+    );
+    bad_campaign(
+        &format!("{sample}radius_mm = 1.5\nenergies_j = [0.1]\nparams = \"missing.toml\"\n"),
+        "missing.toml",
     );
 }
 

@@ -91,9 +91,11 @@ mod tests {
 
     #[test]
     fn run_seed_is_pinned_and_separates_its_fields() {
-        // Pinned: changing the formula would silently change every stored campaign's seeds.
+        // Pinned (and checked against an independent Python transcription of the formula):
+        // changing it would silently change every stored campaign's seeds.
         let s = run_seed(1, "crystalline-2mm", 40.0, 0);
-        assert_eq!(s, run_seed(1, "crystalline-2mm", 40.0, 0));
+        assert_eq!(s, 7_986_283_550_891_676_585);
+        assert_eq!(run_seed(7, "tilted", 0.3, 2), 6_183_382_903_468_960_959);
         assert!(s < 1 << 63);
         let others = [
             run_seed(2, "crystalline-2mm", 40.0, 0),

@@ -20,6 +20,7 @@
 //! realizations = 10         # optional per-sample override
 //! orientation = "0,30,0"    # optional per-sample override
 //! max_time_us = 300         # optional per-sample override
+//! params = "other.toml"     # optional per-sample parameter file (instead of the campaign's)
 //! ```
 //!
 //! Relative paths (`params`, `sample`) are taken from the campaign file's folder. Unknown keys
@@ -80,6 +81,7 @@ struct SampleEntry {
     realizations: Option<u32>,
     orientation: Option<String>,
     max_time_us: Option<f64>,
+    params: Option<PathBuf>,
 }
 
 /// Where a sample comes from.
@@ -317,7 +319,10 @@ fn resolve_sample(
         .or_else(|| file.orientation.clone())
         .unwrap_or_else(|| "0,0,0".into());
     parse_orientation(&orientation).map_err(|err| format!("orientation: {err}"))?;
-    let mut params = params.clone();
+    let mut params = match &e.params {
+        Some(p) => Params::load(&base.join(p)).map_err(|err| format!("params: {err}"))?,
+        None => params.clone(),
+    };
     if let Some(t) = e.max_time_us.or(file.max_time_us) {
         if !(t.is_finite() && t > 0.0) {
             return Err(format!(
@@ -375,7 +380,7 @@ fn energies(v: &toml::Value) -> std::result::Result<Vec<f64>, String> {
                     );
                 }
             };
-            if !(count >= 1.0 && count <= 10_000.0 && count.fract() == 0.0) {
+            if !((1.0..=10_000.0).contains(&count) && count.fract() == 0.0) {
                 return Err(format!(
                     "energies_j.count = {count} is invalid: expected an integer from 1 to 10000"
                 ));
@@ -384,7 +389,7 @@ fn energies(v: &toml::Value) -> std::result::Result<Vec<f64>, String> {
             if n == 1 && from != to {
                 return Err("energies_j with count = 1 needs from = to".into());
             }
-            if n > 1 && !(to > from) {
+            if n > 1 && to.partial_cmp(&from) != Some(std::cmp::Ordering::Greater) {
                 return Err(format!(
                     "energies_j range from {from} to {to} is invalid: expected to > from"
                 ));
@@ -462,7 +467,7 @@ mod tests {
             (format!("{ONE}energies_j = [1, 1]\n"), "listed twice"),
             (format!("{ONE}energies_j = [-1]\n"), "energy -1 J"),
             (format!("{ONE}energy_j = [1]\n"), "energy_j"),
-            (format!("{ONE}"), "no `energies_j`"),
+            (ONE.to_string(), "no `energies_j`"),
             (
                 format!("{ONE}energies_j = {{ from = 1, to = 2 }}\n"),
                 "`count`",
