@@ -188,7 +188,10 @@ fn reference_out() -> PathBuf {
 }
 
 fn count_runs(dir: &Path) -> usize {
-    let Ok(c) = Connection::open(dir.join("campaign.sqlite")) else {
+    // Opened without SQLITE_OPEN_CREATE, so polling never creates the file itself.
+    let flags =
+        rusqlite::OpenFlags::SQLITE_OPEN_READ_WRITE | rusqlite::OpenFlags::SQLITE_OPEN_NO_MUTEX;
+    let Ok(c) = Connection::open_with_flags(dir.join("campaign.sqlite"), flags) else {
         return 0;
     };
     c.query_row("SELECT count(*) FROM runs", [], |r| r.get::<_, i64>(0))

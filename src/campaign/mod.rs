@@ -18,6 +18,7 @@
 //! as failed and are not retried on resume unless asked (`retry_failed`).
 
 pub mod db;
+pub mod energies;
 pub mod export;
 pub mod hash;
 pub mod plan;

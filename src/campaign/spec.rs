@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::energies::energies;
 use crate::params::Params;
 use crate::sample::orientation::parse_orientation;
 use crate::{Error, Result};
@@ -340,89 +341,6 @@ fn resolve_sample(
         source,
         params,
     })
-}
-
-/// The energies of `energies_j`: a list, or a table `{ from, to, count[, spacing] }`.
-fn energies(v: &toml::Value) -> std::result::Result<Vec<f64>, String> {
-    let number = |key: &str, v: &toml::Value| -> std::result::Result<f64, String> {
-        match v {
-            toml::Value::Integer(i) => Ok(*i as f64),
-            toml::Value::Float(f) => Ok(*f),
-            other => Err(format!("{key} = {other} is not a number")),
-        }
-    };
-    let mut list = match v {
-        toml::Value::Array(items) => items
-            .iter()
-            .map(|x| number("energies_j entry", x))
-            .collect::<std::result::Result<Vec<_>, _>>()?,
-        toml::Value::Table(t) => {
-            if let Some(k) = t
-                .keys()
-                .find(|k| !["from", "to", "count", "spacing"].contains(&k.as_str()))
-            {
-                return Err(format!(
-                    "energies_j: unknown key `{k}`, expected `from`, `to`, `count`, `spacing`"
-                ));
-            }
-            let get = |k: &str| {
-                t.get(k)
-                    .ok_or_else(|| format!("energies_j range needs `{k}`"))
-                    .and_then(|x| number(&format!("energies_j.{k}"), x))
-            };
-            let (from, to, count) = (get("from")?, get("to")?, get("count")?);
-            let log = match t.get("spacing").map(|s| s.as_str()) {
-                None | Some(Some("linear")) => false,
-                Some(Some("log")) => true,
-                Some(_) => {
-                    return Err(
-                        "energies_j.spacing is invalid: expected \"linear\" or \"log\"".into(),
-                    );
-                }
-            };
-            if !((1.0..=10_000.0).contains(&count) && count.fract() == 0.0) {
-                return Err(format!(
-                    "energies_j.count = {count} is invalid: expected an integer from 1 to 10000"
-                ));
-            }
-            let n = count as usize;
-            if n == 1 && from != to {
-                return Err("energies_j with count = 1 needs from = to".into());
-            }
-            if n > 1 && to.partial_cmp(&from) != Some(std::cmp::Ordering::Greater) {
-                return Err(format!(
-                    "energies_j range from {from} to {to} is invalid: expected to > from"
-                ));
-            }
-            (0..n)
-                .map(|i| match (i, log) {
-                    (0, _) => from,
-                    (i, _) if i == n - 1 => to,
-                    (i, false) => from + (to - from) * i as f64 / (n - 1) as f64,
-                    (i, true) => from * (to / from).powf(i as f64 / (n - 1) as f64),
-                })
-                .collect()
-        }
-        other => {
-            return Err(format!(
-                "energies_j = {other} is invalid: expected a list of energies in J, or a range \
-                 {{ from = 40, to = 200, count = 9 }}"
-            ));
-        }
-    };
-    if list.is_empty() {
-        return Err("energies_j is empty: expected at least one energy in J".into());
-    }
-    if let Some(k) = list.iter().find(|k| !(k.is_finite() && **k > 0.0)) {
-        return Err(format!(
-            "energy {k} J in energies_j is invalid: expected a finite number > 0"
-        ));
-    }
-    list.sort_by(f64::total_cmp);
-    if let Some(w) = list.windows(2).find(|w| w[0] == w[1]) {
-        return Err(format!("energy {} J is listed twice in energies_j", w[0]));
-    }
-    Ok(list)
 }
 
 #[cfg(test)]

@@ -105,6 +105,7 @@ impl CampaignDb {
             ));
         }
         let db = Self::connect(path)?;
+        db.check_version()?;
         db.campaign()?;
         Ok(db)
     }
@@ -117,6 +118,7 @@ impl CampaignDb {
         samples: &[SampleRow],
     ) -> Result<Self> {
         let mut db = Self::connect(path)?;
+        db.check_version()?;
         db.conn.execute_batch(&schema::create_sql()).at(path)?;
         let tx = db.conn.transaction().at(path)?;
         let stored: Option<String> = tx
@@ -142,6 +144,22 @@ impl CampaignDb {
         }
         tx.commit().at(path)?;
         Ok(db)
+    }
+
+    /// Refuses a database written with another layout (0: a new, empty file).
+    fn check_version(&self) -> Result<()> {
+        let v: i64 = self
+            .conn
+            .pragma_query_value(None, "user_version", |r| r.get(0))
+            .at(&self.path)?;
+        if v != 0 && v != schema::SCHEMA_VERSION {
+            return Err(Error::InvalidInput(format!(
+                "{}: database layout version {v} is not the version {} this build reads",
+                self.path.display(),
+                schema::SCHEMA_VERSION
+            )));
+        }
+        Ok(())
     }
 
     /// The database file.
