@@ -147,7 +147,7 @@ impl Prepared {
         let s = &self.campaign.samples[run.sample];
         let dir: PathBuf = out.join("samples").join(&s.name);
         format!(
-            "shatter impact --sample {} --params {} --energy-j {} --seed {} --orientation {}",
+            "shatter impact --sample {} --params {} --energy-j {} --seed {} --orientation '{}'",
             dir.display(),
             dir.join("params.toml").display(),
             run.energy_j,

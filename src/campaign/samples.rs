@@ -33,6 +33,7 @@ pub fn generate(
     lattice_rotation: DQuat,
     params: &Params,
 ) -> Result<Sample> {
+    // The hcp lattice has no randomness; the amorphous and multiphase generators take the seed.
     let _ = sample_seed;
     match kind {
         SampleKind::Crystalline => crystalline::hcp_sphere(

@@ -86,9 +86,10 @@ pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
         threads,
         out.display()
     );
-    let bar = progress_bar(pending.len() as u64);
+    let on_terminal = std::io::stderr().is_terminal();
+    let bar = progress_bar(pending.len() as u64, on_terminal);
     let start = Instant::now();
-    let mut failed = 0usize;
+    let (mut finished, mut failed) = (0usize, 0usize);
     let retry = a.retry_failed;
     runner::execute(
         &prepared.campaign,
@@ -97,14 +98,28 @@ pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
         threads,
         |done| {
             store.insert(&done, retry)?;
-            if let Err(e) = &done.result {
-                failed += 1;
-                bar.suspend(|| {
-                    eprintln!(
-                        "run failed (recorded): sample {} K = {} J realization {} seed {}: {e}",
-                        done.sample, done.energy_j, done.realization, done.seed
-                    )
-                });
+            finished += 1;
+            let what = format!(
+                "sample {} K = {} J realization {} seed {}",
+                done.sample, done.energy_j, done.realization, done.seed
+            );
+            match &done.result {
+                Err(e) => {
+                    failed += 1;
+                    let again = prepared.rerun_command(&out, &prepared.runs[done.run_index]);
+                    bar.suspend(|| {
+                        eprintln!("run failed (recorded): {what}: {e}\n  repeat it alone: {again}")
+                    });
+                }
+                // Off a terminal (a batch job's log) each run gets a line instead of the bar.
+                Ok(r) if !on_terminal => eprintln!(
+                    "[{finished}/{}] {what}: m_1st/M = {:.4}, {} broken bonds, {:.1} s",
+                    pending.len(),
+                    r.summary.largest_fragment_mass_fraction,
+                    r.summary.broken_bonds,
+                    r.summary.wall_time_s
+                ),
+                Ok(_) => {}
             }
             bar.set_message(format!("{failed} failed"));
             bar.inc(1);
@@ -134,9 +149,9 @@ pub fn export(a: ExportArgs) -> anyhow::Result<()> {
 }
 
 /// A bar over runs on a terminal; hidden otherwise.
-fn progress_bar(runs: u64) -> ProgressBar {
+fn progress_bar(runs: u64, on_terminal: bool) -> ProgressBar {
     let bar = ProgressBar::new(runs);
-    if !std::io::stderr().is_terminal() {
+    if !on_terminal {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
     bar.set_style(
