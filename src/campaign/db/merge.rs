@@ -196,3 +196,110 @@ fn merge_one(target: &mut CampaignDb, shard: &Path, report: &mut MergeReport) ->
     detached.at(&path)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::campaign::db::CampaignRow;
+    use crate::campaign::runner::{FinishedRun, FragmentRow, RunResults};
+    use crate::dem::StageTimes;
+    use crate::output::Summary;
+
+    fn summary(energy_j: f64, seed: u64) -> Summary {
+        Summary {
+            sample: "synthetic".into(),
+            n_particles: 2,
+            n_bonds: 1,
+            mass_kg: 1e-6,
+            energy_j,
+            velocity_m_s: 1.0,
+            orientation_deg: "0,0,0".into(),
+            seed,
+            broken_bonds: 0,
+            broken_fraction: 0.0,
+            n_fragments: 1,
+            largest_fragment_mass_fraction: 1.0,
+            m21: f64::NAN,
+            time_step_s: 1e-8,
+            steps: 10,
+            simulated_time_s: 1e-7,
+            first_contact_s: None,
+            last_break_s: None,
+            wall_time_s: 0.0,
+            stage_wall_s: StageTimes::default(),
+            end_reason: "max_time".into(),
+            energy_balance_error: 0.0,
+            damping_loss_j: 0.0,
+            fracture_loss_j: 0.0,
+            version: "test".into(),
+        }
+    }
+
+    fn run(realization: u32, ok: bool) -> FinishedRun {
+        FinishedRun {
+            sample: "s".into(),
+            kind: "folder".into(),
+            energy_j: 2.0,
+            realization,
+            seed: 10 + u64::from(realization),
+            run_index: realization as usize,
+            result: if ok {
+                Ok(RunResults {
+                    summary: summary(2.0, 10 + u64::from(realization)),
+                    fragments: vec![FragmentRow {
+                        n_particles: 2,
+                        mass_kg: 1e-6,
+                        mass_fraction: 1.0,
+                    }],
+                    breaks: Vec::new(),
+                })
+            } else {
+                Err("synthetic failure".into())
+            },
+        }
+    }
+
+    fn shard(dir: &Path, runs: &[FinishedRun]) {
+        std::fs::create_dir_all(dir).unwrap();
+        let row = CampaignRow {
+            fingerprint: "f".into(),
+            spec_toml: String::new(),
+            params_toml: String::new(),
+            run_count: 2,
+        };
+        let mut db = CampaignDb::create_or_resume(&dir.join(DB_FILE), &row, &[]).unwrap();
+        for r in runs {
+            db.insert(r, false).unwrap();
+        }
+    }
+
+    #[test]
+    fn a_successful_copy_wins_in_either_order() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+        shard(&a, &[run(0, false), run(1, true)]);
+        shard(&b, &[run(0, true), run(1, false)]);
+        for (out, order) in [("ab", [&a, &b]), ("ba", [&b, &a])] {
+            let out = tmp.path().join(out);
+            let shards = order.map(|p| p.to_path_buf());
+            let r = merge(&out, &shards).unwrap();
+            assert_eq!(r.added + r.replaced + r.duplicates, 4, "{r:?}");
+            let db = CampaignDb::open(&out.join(DB_FILE)).unwrap();
+            assert_eq!(db.counts().unwrap(), (2, 0));
+            let records = load_records_of(&out);
+            assert_eq!(records, [(0, 1), (1, 1)]);
+            // The NaN m21 comes back as NaN (SQLite keeps it as NULL).
+            let recs = crate::campaign::load_records(&out.join(DB_FILE)).unwrap();
+            assert!(recs.iter().all(|r| r.m21.is_nan()));
+        }
+    }
+
+    /// (realization, fragment rows) of every run in the folder `dir`.
+    fn load_records_of(dir: &Path) -> Vec<(u32, usize)> {
+        crate::campaign::load_records(&dir.join(DB_FILE))
+            .unwrap()
+            .iter()
+            .map(|r| (r.realization, r.fragment_mass_fractions.len()))
+            .collect()
+    }
+}

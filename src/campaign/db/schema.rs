@@ -18,7 +18,7 @@
 
 use rusqlite::types::Value;
 
-use super::super::runner::FinishedRun;
+use crate::campaign::runner::FinishedRun;
 
 /// Version of this layout, kept in SQLite's `user_version`.
 pub const SCHEMA_VERSION: i64 = 1;
