@@ -41,11 +41,14 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport> {
     for db in &dbs[1..] {
         let c = db.campaign()?;
         if c.fingerprint != first.fingerprint {
-            return Err(Error::CampaignMismatch {
-                path: db.path().to_path_buf(),
-                stored: c.fingerprint,
-                given: first.fingerprint.clone(),
-            });
+            return Err(Error::InvalidInput(format!(
+                "{} holds campaign {}, but {} holds campaign {}: shards of different campaigns \
+                 cannot be merged",
+                db.path().display(),
+                c.fingerprint,
+                dbs[0].path().display(),
+                first.fingerprint
+            )));
         }
     }
     for (dir, db) in shards.iter().zip(&dbs) {
