@@ -13,9 +13,15 @@ pub mod critical_energy;
 pub mod distribution;
 pub mod ensemble;
 pub mod ensemble_stats;
+pub mod figures;
 pub mod fits;
 pub mod fragments;
 pub mod maps;
+pub mod report;
+#[cfg(test)]
+mod synthetic;
+pub mod tables;
 
 pub use ensemble::{BreakRecord, RunRecord};
 pub use fragments::{Fragment, FragmentStats, find_fragments};
+pub use report::{Analysis, SampleAnalysis, write_analysis};
