@@ -6,7 +6,7 @@ use plotters::prelude::*;
 
 use super::{
     CAPTION_PX, DrawResult, LABEL_PX, TICK_PX, draw_markers, err, legend, linear_range, panel_row,
-    sample_color,
+    sample_color, tick,
 };
 use crate::analysis::crack_planes::CrackPlane;
 use crate::analysis::ensemble_stats::MeanSe;
@@ -105,6 +105,8 @@ pub(super) fn fig3<DB: DrawingBackend>(
             .y_desc(ylabel)
             .axis_desc_style((FONT, LABEL_PX))
             .label_style((FONT, TICK_PX))
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .draw()
             .map_err(err)?;
         if ylabel.starts_with("<m_1st>") {
@@ -175,6 +177,8 @@ pub(super) fn fig5<DB: DrawingBackend>(
         .y_desc("Broken bonds per realization")
         .axis_desc_style((FONT, LABEL_PX))
         .label_style((FONT, TICK_PX))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .draw()
         .map_err(err)?;
     for (i, (s, pts)) in samples.iter().zip(&all).enumerate() {
@@ -234,6 +238,8 @@ pub(super) fn crack_planes<DB: DrawingBackend>(
             .y_desc("Broken bonds per realization")
             .axis_desc_style((FONT, LABEL_PX))
             .label_style((FONT, TICK_PX))
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .draw()
             .map_err(err)?;
         for ((class, pts), (color, kind)) in CrackPlane::ALL

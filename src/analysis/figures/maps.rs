@@ -5,7 +5,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{CAPTION_PX, DrawResult, LABEL_PX, TICK_PX, err};
+use super::{CAPTION_PX, DrawResult, LABEL_PX, TICK_PX, err, tick};
 use crate::analysis::maps::BrokenBondMap;
 use crate::analysis::report::{EnergyChoice, SampleAnalysis};
 use crate::plot::FONT;
@@ -73,7 +73,7 @@ fn heat_map<DB: DrawingBackend>(
     map: &BrokenBondMap,
 ) -> DrawResult {
     let (w, _) = area.dim_in_pixel();
-    let (left, bar) = area.split_horizontally((w as f64 * 0.8) as u32);
+    let (left, bar) = area.split_horizontally((w as f64 * 0.74) as u32);
     let r = map.half_width_m * 1e3;
     let p_max = map.max_probability();
     let scale = if p_max > 0.0 { p_max } else { 1.0 };
@@ -94,6 +94,8 @@ fn heat_map<DB: DrawingBackend>(
         .y_desc("y (mm)")
         .axis_desc_style((FONT, LABEL_PX))
         .label_style((FONT, TICK_PX))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .draw()
         .map_err(err)?;
     let c = map.cell_m() * 1e3;
@@ -109,8 +111,9 @@ fn heat_map<DB: DrawingBackend>(
     let mut bar_chart = ChartBuilder::on(&bar)
         .margin_top(40)
         .margin_bottom(55)
-        .margin_right(10)
-        .y_label_area_size(75)
+        .margin_left(4)
+        .margin_right(4)
+        .right_y_label_area_size(90)
         .build_cartesian_2d(0.0..1.0, 0.0..scale)
         .map_err(err)?;
     bar_chart

@@ -8,12 +8,15 @@ use plotters::coord::combinators::LogCoord;
 use plotters::prelude::*;
 
 use super::{
-    CAPTION_PX, DrawResult, LABEL_PX, TICK_PX, draw_markers, err, legend, log_range, panel_row,
+    CAPTION_PX, DrawResult, LABEL_PX, TICK_PX, draw_markers, err, legend, log_range, panel_row, pm,
     sample_color,
 };
 use crate::analysis::distribution::MassDistribution;
 use crate::analysis::report::{EnergyChoice, SampleAnalysis};
 use crate::plot::FONT;
+
+/// Height of the fit-parameter lines under each Fig. 7 panel, px.
+const PARAMETER_LINES_PX: u32 = 60;
 
 /// Points of a fitted curve per decade.
 const CURVE_POINTS_PER_DECADE: usize = 40;
@@ -131,7 +134,7 @@ pub(super) fn fig6<DB: DrawingBackend>(
             chart
                 .draw_series(LineSeries::new(pts, color.stroke_width(2)))
                 .map_err(err)?
-                .label(format!("  tau = {:.2} ± {:.2}", p.tau, p.tau_se))
+                .label(format!("  τ = {}", pm(p.tau, p.tau_se)))
                 .legend(move |(x, y)| PathElement::new([(x - 10, y), (x + 10, y)], color));
         }
     }
@@ -155,22 +158,33 @@ pub(super) fn fig7<DB: DrawingBackend>(
         let m = s.mass(EnergyChoice::Highest).ok_or("no distribution")?;
         let data: Vec<_> = nonempty(&m.distribution).collect();
         let caption = format!("{}, K = {} J", s.sample, m.distribution.energy_j);
-        let mut chart = mass_chart(panel, &caption, &data)?;
+        let (_, h) = panel.dim_in_pixel();
+        let (upper, lower) = panel.split_vertically(h.saturating_sub(PARAMETER_LINES_PX));
+        let mut chart = mass_chart(&upper, &caption, &data)?;
+        let mut lines = Vec::new();
         let y_min = chart.y_range().start;
         let (lo, hi) = (chart.x_range().start, chart.x_range().end);
         let color = sample_color(&s.kind, i);
         draw_data(&mut chart, &data, &s.kind, color, "F(m)", y_min)?;
         let grey = RGBColor(90, 90, 90);
         if let Some(a) = m.astrom_fixed_tau.as_ref().and_then(|f| f.ok()) {
+            lines.push(format!(
+                "τ = 5/3: β = {}, m0 = {}, m1 = {}",
+                pm(a.beta, a.beta_se),
+                pm(a.m0, a.m0_se),
+                pm(a.m1, a.m1_se)
+            ));
             chart
-                .draw_series(LineSeries::new(curve(lo, hi, y_min, |x| a.eval(x)), grey.stroke_width(2)))
-                .map_err(err)?
-                .label(format!(
-                    "Åström, tau = 5/3: beta = {:.4} ± {:.4}, m0 = {:.3} ± {:.3}, m1 = {:.3} ± {:.3}",
-                    a.beta, a.beta_se, a.m0, a.m0_se, a.m1, a.m1_se
+                .draw_series(LineSeries::new(
+                    curve(lo, hi, y_min, |x| a.eval(x)),
+                    grey.stroke_width(2),
                 ))
-                .legend(move |(x, y)| PathElement::new([(x - 10, y), (x + 10, y)], grey.stroke_width(2)));
-            for (term, name) in [(0, "(1-beta) m^-tau exp(-m/m0)"), (1, "beta exp(-m/m1)")] {
+                .map_err(err)?
+                .label("Åström, τ = 5/3")
+                .legend(move |(x, y)| {
+                    PathElement::new([(x - 10, y), (x + 10, y)], grey.stroke_width(2))
+                });
+            for (term, name) in [(0, "(1-β) m^-τ exp(-m/m0)"), (1, "β exp(-m/m1)")] {
                 let f = |x: f64| {
                     if term == 0 {
                         a.power_term(x)
@@ -186,12 +200,19 @@ pub(super) fn fig7<DB: DrawingBackend>(
                         grey.stroke_width(1),
                     ))
                     .map_err(err)?
-                    .label(format!("  term {name}"))
+                    .label(format!("  {name}"))
                     .legend(move |(x, y)| PathElement::new([(x - 10, y), (x + 10, y)], grey));
             }
         }
         if let Some(a) = m.astrom_free_tau.as_ref().and_then(|f| f.ok()) {
             let c = RGBColor(0, 150, 80);
+            lines.push(format!(
+                "τ free: τ = {}, β = {}, m0 = {}, m1 = {}",
+                pm(a.tau, a.tau_se),
+                pm(a.beta, a.beta_se),
+                pm(a.m0, a.m0_se),
+                pm(a.m1, a.m1_se)
+            ));
             chart
                 .draw_series(DashedLineSeries::new(
                     curve(lo, hi, y_min, |x| a.eval(x)),
@@ -200,12 +221,24 @@ pub(super) fn fig7<DB: DrawingBackend>(
                     c.stroke_width(2),
                 ))
                 .map_err(err)?
-                .label(format!("Åström, tau free = {:.2} ± {:.2}", a.tau, a.tau_se))
+                .label("Åström, τ free")
                 .legend(move |(x, y)| {
                     PathElement::new([(x - 10, y), (x + 10, y)], c.stroke_width(2))
                 });
         }
         legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
+        if lines.is_empty() {
+            lines.push("Åström fits failed (see analysis.json)".to_string());
+        }
+        for (k, line) in lines.iter().enumerate() {
+            lower
+                .draw_text(
+                    line,
+                    &(FONT, TICK_PX).into_font().color(&BLACK),
+                    (20, 8 + 22 * k as i32),
+                )
+                .map_err(err)?;
+        }
     }
     Ok(())
 }

@@ -121,7 +121,7 @@ pub fn write_figures(
         save_figure!(
             dir,
             FIG7,
-            panels_size(n, (620, 520)),
+            panels_size(n, (640, 600)),
             files,
             notes,
             |root| mass::fig7(&root, samples)
@@ -138,6 +138,35 @@ pub fn write_figures(
         skip(notes, FIG8, "no broken bonds to map");
     }
     files
+}
+
+/// A tick label without spurious decimals: whole numbers as integers, else up to 3 decimals.
+pub(crate) fn tick(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-9 * v.abs().max(1.0) {
+        format!("{:.0}", v)
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+/// "x ± se" rounded to two significant digits of se (exponent form for values outside
+/// [1e-4, 1e5) or without a finite positive se).
+pub(crate) fn pm(x: f64, se: f64) -> String {
+    let plain = |v: f64| v == 0.0 || (1e-4..1e5).contains(&v.abs());
+    if x.is_finite() && se.is_finite() && se > 0.0 && plain(x) && plain(se) {
+        let d = (1 - se.log10().floor() as i32).clamp(0, 8) as usize;
+        format!("{x:.d$} ± {se:.d$}")
+    } else {
+        let f = |v: f64| {
+            if v.is_finite() && plain(v) {
+                format!("{v:.3}")
+            } else {
+                format!("{v:.2e}")
+            }
+        };
+        format!("{} ± {}", f(x), f(se))
+    }
 }
 
 /// Size of a row of `n` panels of `panel` pixels each.
@@ -285,6 +314,12 @@ mod tests {
         assert!(log_range([0.0, -1.0, f64::NAN]).is_none());
         let r = log_range([0.5]).unwrap();
         assert!(r.start < 0.5 && r.end > 0.5);
+        assert_eq!(tick(&40.0), "40");
+        assert_eq!(tick(&0.30000000000000004), "0.3");
+        assert_eq!(tick(&1.25), "1.25");
+        assert_eq!(pm(0.99921, 0.00048), "0.99921 ± 0.00048");
+        assert_eq!(pm(1.6, 0.1), "1.60 ± 0.10");
+        assert_eq!(pm(1.2e10, 3.0), "1.20e10 ± 3.000");
         let r = log_range([2e-4, 0.3]).unwrap();
         assert!((r.start - 1e-4).abs() < 1e-18 && (r.end - 1.0).abs() < 1e-15);
     }
