@@ -10,7 +10,7 @@
 //! beta = 1 / (1 + e^-p1) stays in (0, 1); p2 = 1/m0 and p3 = 1/m1 taken as |p| (a cutoff as a
 //! rate: m0 -> infinity is the finite point 1/m0 = 0, where the fit in m0 itself flattens and
 //! finds a wrong minimum, see DEPENDENCIES.md); p4 = tau when free. Residuals are
-//! sqrt(n_i) (ln F_model,i - ln F_i) over the non-empty bins at least one element wide, n_i the
+//! sqrt(n_i) (ln F_model,i - ln F_i) over the non-empty bins at least three elements wide, n_i the
 //! bin's fragment count (ln F has variance about 1/n_i). The model value of a bin is its average
 //! over the bin, (1/width) * integral of F dm by 6-point Gauss-Legendre in ln m, so wide bins
 //! where the exponentials bend are not biased; the Jacobian is analytic. Several starting points
@@ -31,12 +31,12 @@ pub const TAU_3D: f64 = 5.0 / 3.0;
 
 /// Gauss-Legendre nodes and weights on [-1, 1], 6 points.
 const GAUSS_6: [(f64, f64); 6] = [
-    (-0.932_469_514_203_152_1, 0.171_324_492_379_170_4),
+    (-0.932_469_514_203_152, 0.171_324_492_379_170_4),
     (-0.661_209_386_466_264_5, 0.360_761_573_048_138_6),
-    (-0.238_619_186_083_196_9, 0.467_913_934_572_691_0),
-    (0.238_619_186_083_196_9, 0.467_913_934_572_691_0),
+    (-0.238_619_186_083_196_9, 0.467_913_934_572_691),
+    (0.238_619_186_083_196_9, 0.467_913_934_572_691),
     (0.661_209_386_466_264_5, 0.360_761_573_048_138_6),
-    (0.932_469_514_203_152_1, 0.171_324_492_379_170_4),
+    (0.932_469_514_203_152, 0.171_324_492_379_170_4),
 ];
 
 /// A fitted Åström form with standard errors.
@@ -192,7 +192,7 @@ pub fn fit_astrom(dist: &MassDistribution, fixed_tau: Option<f64>) -> FitOutcome
     let bins: Vec<FitBin> = dist
         .bins
         .iter()
-        .filter(|b| b.count > 0 && b.resolves_single_element(dist.single_element_mass))
+        .filter(|b| b.count > 0 && b.resolves_discreteness(dist.single_element_mass))
         .map(|b| FitBin {
             lo: b.lo,
             hi: b.hi,
@@ -203,7 +203,7 @@ pub fn fit_astrom(dist: &MassDistribution, fixed_tau: Option<f64>) -> FitOutcome
     let n_params = if fixed_tau.is_some() { 4 } else { 5 };
     if bins.len() <= n_params {
         return FitOutcome::failed(format!(
-            "{} non-empty bins at least one element wide; the Åström fit with {n_params} \
+            "{} non-empty bins at least three elements wide; the Åström fit with {n_params} \
              parameters needs more",
             bins.len()
         ));

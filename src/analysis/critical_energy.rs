@@ -252,8 +252,9 @@ mod tests {
     #[test]
     fn recovers_the_midpoint_of_a_noisy_sigmoid() {
         // Noise 0.05 per realization, 30 realizations: 0.009 on each mean, about 4% of the
-        // largest secant slope over 5 J. The bootstrap spread measured here is 0.39 J (estimate 61.38 J),
-        // so a tolerance of 1 J (one fifth of the grid spacing, 2.5 bootstrap deviations)
+        // largest secant slope over 5 J. The bootstrap spread measured here is 0.39 J
+        // (estimate 61.38 J), so a tolerance of 1 J (one fifth of the grid spacing, 2.5
+        // bootstrap deviations)
         // tests the refinement beyond the grid.
         let recs = noisy_records(61.3, 4.0, 0.05, 11);
         let (groups, _) = group_by_sample(&recs);

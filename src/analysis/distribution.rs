@@ -8,8 +8,12 @@
 //! k with b = [`BINS_PER_DECADE`], the same grid for every sample and energy. The mass of one
 //! element (the smallest fragment in the sample's records) makes the low-mass end discrete: a
 //! bin narrower than one element holds at most one possible cluster size, so its count per width
-//! is a lattice artefact. Fits use only bins at least one element wide
-//! ([`MassBin::resolves_single_element`]), which also puts them above the single-element mass.
+//! is a lattice artefact, and a bin a few elements wide holds a varying number of cluster sizes
+//! (with b = 5 the bins 1.5 to 3.7 elements wide hold 1, 3 and 3 sizes). Fits use only bins at
+//! least [`FIT_MIN_BIN_WIDTH_ELEMENTS`] = 3 elements wide ([`MassBin::resolves_discreteness`]),
+//! which puts them above about five element masses. On the synthetic whole-element campaign of
+//! the analysis tests this lowers the power-law chi^2 per degree of freedom from about 20 (one
+//! element wide) to about 3, with tau within its standard error.
 
 use serde::Serialize;
 
@@ -17,6 +21,9 @@ use super::ensemble::RunRecord;
 
 /// Logarithmic bins per decade of mass.
 pub const BINS_PER_DECADE: u32 = 5;
+
+/// Narrowest bin used by the fits, in single-element masses.
+pub const FIT_MIN_BIN_WIDTH_ELEMENTS: f64 = 3.0;
 
 /// One logarithmic mass bin.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -41,9 +48,10 @@ impl MassBin {
         self.hi - self.lo
     }
 
-    /// Whether the bin is at least one element wide (so it can hold more than one cluster size).
-    pub fn resolves_single_element(&self, single_element_mass: f64) -> bool {
-        self.width() >= single_element_mass * (1.0 - 1e-9)
+    /// Whether the bin is wide enough for the fits: at least [`FIT_MIN_BIN_WIDTH_ELEMENTS`]
+    /// element masses, so that the discreteness of cluster sizes does not show in its count.
+    pub fn resolves_discreteness(&self, single_element_mass: f64) -> bool {
+        self.width() >= FIT_MIN_BIN_WIDTH_ELEMENTS * single_element_mass * (1.0 - 1e-9)
     }
 }
 
@@ -155,8 +163,11 @@ mod tests {
         // Integral of F = fragments per realization.
         let integral: f64 = d.bins.iter().map(|b| b.f * b.width()).sum();
         assert!((integral - 3.0).abs() < 1e-12);
-        assert!(!d.bins[0].resolves_single_element(0.001));
-        assert!(d.bins[5].resolves_single_element(0.001));
+        // Widths 0.585 x 10^(k/5) mass units: 5.85e-3 >= 3e-3 at 0.01, 3.69e-3 at 6.3e-3, 2.3e-3
+        // at 4e-3.
+        assert!(!d.bins[0].resolves_discreteness(0.001));
+        assert!(!d.bins[3].resolves_discreteness(0.001));
+        assert!(d.bins[4].resolves_discreteness(0.001));
     }
 
     #[test]

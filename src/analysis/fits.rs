@@ -2,7 +2,7 @@
 //! (MODEL.md section 4, the paper's Fig. 6).
 //!
 //! Weighted linear least squares of ln F on ln m over the bins of [`MassDistribution`] that lie
-//! wholly below [`POWER_LAW_MAX_MASS`] and are at least one element wide (see
+//! wholly below [`POWER_LAW_MAX_MASS`] and are at least three elements wide (see
 //! [`super::distribution`]). ln F of a bin with n fragments has variance about 1/n (Poisson),
 //! so the weight is n; empty bins (ln 0) are left out and counted in `empty_bins_skipped`. For a
 //! power law the bin average over a logarithmic bin is a constant multiple of the value at the
@@ -79,13 +79,13 @@ pub fn fit_power_law(dist: &MassDistribution, max_mass: f64) -> FitOutcome<Power
         .bins
         .iter()
         .filter(|b| b.hi <= max_mass * (1.0 + 1e-9))
-        .filter(|b| b.resolves_single_element(dist.single_element_mass))
+        .filter(|b| b.resolves_discreteness(dist.single_element_mass))
         .collect();
     let used: Vec<_> = window.iter().filter(|b| b.count > 0).collect();
     let empty_bins_skipped = window.len() - used.len();
     if used.len() < 3 {
         return FitOutcome::failed(format!(
-            "{} non-empty bins below m/M = {max_mass} at least one element ({:.3e}) wide; \
+            "{} non-empty bins below m/M = {max_mass} at least three elements ({:.3e} each) wide; \
              a power law needs at least 3",
             used.len(),
             dist.single_element_mass

@@ -148,7 +148,7 @@ impl Default for Methods {
             fragmented_below: FRAGMENTED_BELOW,
             mass_distribution: "all fragments (largest included, the paper's convention), \
                 logarithmic bins, count / (bin width x realizations); fits use non-empty bins at \
-                least one element wide",
+                least three element masses wide",
             bins_per_decade: BINS_PER_DECADE,
             power_law_max_mass: POWER_LAW_MAX_MASS,
             astrom_fixed_tau: TAU_3D,
