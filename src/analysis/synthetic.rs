@@ -163,6 +163,13 @@ fn write_analysis_writes_every_file() {
         "{:?}",
         a.notes
     );
+    for f in &a.files {
+        assert!(
+            std::fs::metadata(out.join(f)).unwrap().len() > 0,
+            "{f} is empty"
+        );
+    }
+    assert_eq!(a.files.len(), 6 * 2 + 8 + 1, "{:?}", a.files);
 }
 
 #[test]
