@@ -350,9 +350,9 @@ mod tests {
     fn recovers_astrom_parameters_tau_fixed_and_free() {
         // beta = 0.99, m0 = 0.01, m1 = 0.1: the power-law term dominates below m ~ 0.02 and
         // its cutoff is visible; the exponential term holds ~1.5% of 10^6 fragments (~15000).
-        // The fits' standard errors at this size (measured, tau free) are 0.00026 on beta, 1.8%
-        // on m0, 1.0% on m1 and 0.0033 on tau; the tolerances are about five of them, and each
-        // estimate must also lie within five of its own reported standard errors.
+        // The fits' standard errors at this size (measured, tau free) are 0.00047 on beta, 2.2%
+        // on m0, 1.0% on m1 and 0.0068 on tau; the tolerances are three to five of them, and
+        // each estimate must also lie within five of its own reported standard errors.
         let (tau, beta, m0, m1) = (TAU_3D, 0.99, 0.01, 0.1);
         let d = synthetic(tau, beta, m0, m1);
         for fixed in [Some(TAU_3D), None] {
