@@ -138,6 +138,42 @@ pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
         bad,
         prepared.runs.len()
     );
+    drop(store);
+    analyze(AnalyzeArgs { dir: out.clone() })
+}
+
+#[derive(Args)]
+pub struct AnalyzeArgs {
+    /// Results folder of a campaign: reads campaign.sqlite, writes analysis/ (analysis.json,
+    /// CSV tables, PNG and SVG figures).
+    dir: PathBuf,
+}
+
+/// `shatter analyze DIR`: the ensemble statistics of every sample of a campaign.
+pub fn analyze(a: AnalyzeArgs) -> anyhow::Result<()> {
+    let db_path = a.dir.join(DB_FILE);
+    anyhow::ensure!(
+        db_path.is_file(),
+        "{} is not a campaign results folder: {} is missing",
+        a.dir.display(),
+        db_path.display()
+    );
+    let records = db::load_records(&db_path)?;
+    let out = a.dir.join("analysis");
+    let analysis = shatter::analysis::write_analysis(&records, &out)
+        .with_context(|| format!("writing the analysis into {}", out.display()))?;
+    for s in &analysis.samples {
+        let kc = s
+            .critical_energy
+            .as_ref()
+            .map(|k| format!("K_c = {:.1} +- {:.1} J", k.kc_j, k.uncertainty_j))
+            .unwrap_or_else(|| "K_c not determined".into());
+        println!("{} ({}): {} runs, {kc}", s.sample, s.kind, s.runs);
+    }
+    for n in &analysis.notes {
+        println!("note: {n}");
+    }
+    println!("{} files -> {}", analysis.files.len(), out.display());
     Ok(())
 }
 

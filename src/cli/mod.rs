@@ -33,6 +33,8 @@ enum Command {
     Campaign(campaign::CampaignArgs),
     /// Write a campaign's runs.csv, fragments.csv and breaks.csv.
     Export(campaign::ExportArgs),
+    /// Ensemble statistics of a campaign: tables, fits and figures in DIR/analysis.
+    Analyze(campaign::AnalyzeArgs),
 }
 
 /// Runs the command; errors are printed with their context and give exit code 1.
@@ -60,5 +62,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(a) => bench::run(a),
         Command::Campaign(a) => campaign::run(a, rayon::current_num_threads()),
         Command::Export(a) => campaign::export(a),
+        Command::Analyze(a) => campaign::analyze(a),
     })
 }
