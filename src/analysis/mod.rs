@@ -2,6 +2,7 @@
 
 pub mod ensemble;
 pub mod fragments;
+pub mod stress;
 
 pub use ensemble::{BreakRecord, RunRecord};
 pub use fragments::{Fragment, FragmentStats, find_fragments};

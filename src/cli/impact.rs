@@ -10,7 +10,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use shatter::impact::{Impact, ImpactSpeed};
 use shatter::output::{
-    Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary,
+    Summary, ThermoWriter, VtkSeries, write_breaks, write_fragments, write_params, write_summary,
 };
 use shatter::sample::{io, orientation::parse_orientation};
 
@@ -50,9 +50,18 @@ pub struct ImpactArgs {
     /// Write a thermo.csv row every this many steps.
     #[arg(long, default_value_t = 100)]
     thermo_every: u64,
+    /// Write a ParaView snapshot (OUT/vtk/*.vtu, shatter.pvd) every this many simulated us;
+    /// the initial and final states are always written.
+    #[arg(long, allow_negative_numbers = true)]
+    snapshot_every_us: Option<f64>,
     /// Output folder.
     #[arg(long, short, default_value = "runs/impact")]
     out: PathBuf,
+}
+
+/// Greatest common divisor (for the observation interval of thermo rows and snapshots).
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 { a } else { gcd(b, a % b) }
 }
 
 pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
@@ -90,10 +99,28 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
         (None, None) => ImpactSpeed::Velocity(120.0),
     };
     let mut impact = Impact::prepare(&sample, &params, speed, orientation, a.seed)?;
+    let dt = params.run.time_step_s;
+    let snapshot_every = match a.snapshot_every_us {
+        Some(t) => {
+            anyhow::ensure!(
+                t.is_finite() && t * 1e-6 >= dt,
+                "--snapshot-every-us {t} is invalid: expected a finite number of us of at least \
+                 one time step ({} us)",
+                dt * 1e6
+            );
+            Some(((t * 1e-6 / dt).round() as u64).max(1))
+        }
+        None => None,
+    };
+    // Thermo rows and snapshots are taken at the steps that are multiples of their intervals;
+    // the run observes every gcd of the two.
+    let observe_every = snapshot_every.map_or(a.thermo_every, |s| gcd(s, a.thermo_every));
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("creating the output folder {}", a.out.display()))?;
     write_params(&a.out, &impact.sim.params)?;
     let mut thermo = ThermoWriter::create(&a.out)?;
+    let mut vtk = VtkSeries::create(&a.out.join("vtk"), &sample, &impact.sim.particles.x)?;
+    let mut thermo_time = None;
 
     let bar = progress_bar(params.run.max_time_s);
     bar.set_message(format!(
@@ -103,15 +130,30 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
         impact.velocity
     ));
     let start = Instant::now();
-    let outcome = impact.run(a.thermo_every, |sim, th| {
+    let outcome = impact.run(observe_every, |sim, th| {
         bar.set_position((sim.time * 1e9).round() as u64);
         bar.set_message(format!("broken bonds {}", th.broken_bonds));
-        thermo.write(th)
+        // The run's last observation may fall between the intervals: always a thermo row.
+        let last = !sim.steps.is_multiple_of(observe_every);
+        if sim.steps.is_multiple_of(a.thermo_every) || last {
+            thermo.write(th)?;
+            thermo_time = Some(sim.time);
+        }
+        if snapshot_every.is_some_and(|s| sim.steps.is_multiple_of(s)) {
+            vtk.write(sim)?;
+        }
+        Ok(())
     })?;
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
 
     let sim = &impact.sim;
+    if thermo_time != Some(sim.time) {
+        thermo.write(&outcome.final_thermo)?;
+    }
+    if vtk.last_time() != Some(sim.time) {
+        vtk.write(sim)?;
+    }
     write_fragments(&a.out, &outcome.fragments)?;
     write_breaks(&a.out, &sim.breaks)?;
     let e0 = outcome.initial_thermo.total;

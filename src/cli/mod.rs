@@ -2,6 +2,7 @@
 
 mod bench;
 mod impact;
+mod render;
 mod sample;
 
 use std::process::ExitCode;
@@ -27,6 +28,10 @@ enum Command {
     Sample(sample::SampleArgs),
     /// Measure ns per bond-step and per particle-step.
     Bench(bench::BenchArgs),
+    /// Draw PNG pictures (cross-sections, fragments) of a run or sample folder into DIR/render.
+    Render(render::RenderArgs),
+    /// Write one self-contained DIR/report.html for a run or campaign folder.
+    Report(render::ReportArgs),
 }
 
 /// Runs the command; errors are printed with their context and give exit code 1.
@@ -52,5 +57,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Impact(a) => impact::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Report(a) => render::report(a),
     })
 }

@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 
+use shatter::dem::Simulation;
+use shatter::output::VtkSeries;
 use shatter::params::Params;
 use shatter::sample::{Sample, crystalline, io, orientation::parse_orientation};
 
@@ -24,7 +26,7 @@ enum SampleKind {
 struct CrystallineCmd {
     #[command(flatten)]
     generator: CrystallineArgs,
-    /// Output sample folder (particles.csv, bonds.csv).
+    /// Output sample folder (particles.csv, bonds.csv, and vtk/ for ParaView).
     #[arg(short, long)]
     out: PathBuf,
 }
@@ -67,6 +69,9 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
             let params = load_params(&c.generator.params)?;
             let s = c.generator.generate(&params)?;
             io::write_sample(&s, &c.out).context("writing the sample folder")?;
+            // The sample at rest as a ParaView snapshot (zero stress, nothing broken).
+            let sim = Simulation::new(&s, &params, 0)?;
+            VtkSeries::create(&c.out.join("vtk"), &s, &s.position)?.write(&sim)?;
             println!(
                 "crystalline sample: radius {} mm, {} particles, {} bonds ({:.3} per particle) -> {}",
                 c.generator.radius_mm,

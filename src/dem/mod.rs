@@ -3,6 +3,7 @@
 
 pub mod beam;
 pub mod bond_stage;
+pub mod forces;
 pub mod hertz;
 pub mod incidence;
 pub mod integrator;
@@ -14,4 +15,5 @@ pub mod stability;
 pub mod state;
 pub mod thresholds;
 
+pub use forces::{BondForce, ContactForce};
 pub use simulation::{BreakEvent, Ledger, Simulation, StageTimes, Thermo};

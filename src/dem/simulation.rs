@@ -593,6 +593,12 @@ impl Simulation {
         self.new_breaks.clear();
     }
 
+    /// Particle-particle and particle-plate contact coefficients (for diagnostics that re-evaluate
+    /// contact laws, [`super::forces`]).
+    pub fn contact_coefficients(&self) -> (&ContactCoefficients, &ContactCoefficients) {
+        (&self.particle_coeff, &self.plate_coeff)
+    }
+
     /// Time of the last break, if any bond has broken.
     pub fn last_break(&self) -> Option<f64> {
         self.breaks.last().map(|e| e.time)

@@ -1,8 +1,12 @@
 //! Files a run writes: `summary.json`, `thermo.csv`, `fragments.csv`, `broken_bonds.csv` and
-//! the resolved `params.toml`.
+//! the resolved `params.toml` ([`run_files`]); ParaView snapshots ([`vtk`]); pictures ([`render`]); the HTML report ([`report`]).
 
+pub mod render;
+pub mod report;
 pub mod run_files;
+pub mod vtk;
 
 pub use run_files::{
     Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary,
 };
+pub use vtk::VtkSeries;
