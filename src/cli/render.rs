@@ -14,7 +14,8 @@ pub struct RenderArgs {
     /// Snapshot time, us: the nearest snapshot is drawn (default: the last one).
     #[arg(long, allow_negative_numbers = true)]
     time_us: Option<f64>,
-    /// Half-width of the cross-section slab |y| < W, mm (default: one element diameter).
+    /// Half-width of the cross-section slab |y| < W, mm (default: one element radius, a slab one
+    /// element thick).
     #[arg(long, allow_negative_numbers = true)]
     slab_mm: Option<f64>,
     /// Output folder for the PNGs (default: DIR/render).
@@ -24,7 +25,7 @@ pub struct RenderArgs {
 
 pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let frame = load_frame(&a.dir, a.time_us.map(|t| t * 1e-6))?;
-    let d = frame.radius.iter().sum::<f64>() / frame.radius.len().max(1) as f64 * 2.0;
+    let r = frame.radius.iter().sum::<f64>() / frame.radius.len().max(1) as f64;
     let half = match a.slab_mm {
         Some(w) => {
             anyhow::ensure!(
@@ -33,7 +34,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
             );
             w * 1e-3
         }
-        None => d,
+        None => r,
     };
     let out = a.out.unwrap_or_else(|| a.dir.join("render"));
     let files = render_all(&frame, &out, half)?;

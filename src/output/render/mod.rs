@@ -3,8 +3,8 @@
 //!
 //! - [`slab`]: a cross-section slab through the impact axis (|y| < half-width, viewed along
 //!   y, axes in mm): particles by phase with interface bonds by label (the paper's Fig. 1), and
-//!   bonds by circumferential stress on a diverging -100..+100 MPa scale with broken bonds in
-//!   black (Fig. 2);
+//!   bonds by circumferential stress on a diverging -100..+100 MPa scale with broken bonds as
+//!   black marks (at their current midpoint, at most one element diameter long), Fig. 2;
 //! - [`spheres`]: the two largest fragments as Lambert-shaded spheres drawn far to near
 //!   (painter's algorithm), pulled apart along y, with a scale bar (Fig. 4).
 

@@ -15,6 +15,9 @@ use crate::{Error, Result};
 /// Stress at the ends of the colour scale, Pa.
 pub const STRESS_SCALE_PA: f64 = 100e6;
 
+/// Width of the colour bar's panel, px.
+pub const BAR_WIDTH: u32 = 140;
+
 /// Width of the drawn chart, px (the height follows the slab's aspect ratio).
 const PLOT_WIDTH: u32 = 760;
 
@@ -57,10 +60,12 @@ fn select(f: &Frame, half_width: f64) -> Result<Slab> {
             half_width * 1e3
         )));
     }
+    // A bond belongs to the slab by its midpoint: bonds leaving the plane y = 0, the ones with
+    // an azimuthal component at the axis plane, are drawn projected.
     let bonds = (0..f.bonds.len())
         .filter(|&b| {
             let (i, j) = f.bonds[b];
-            inside(f.x[i as usize].y) && inside(f.x[j as usize].y)
+            inside(0.5 * (f.x[i as usize].y + f.x[j as usize].y))
         })
         .collect();
     let broken = (0..f.broken.len())
@@ -122,15 +127,24 @@ fn mm(f: &Frame, k: usize) -> (f64, f64) {
     (f.x[k].x * 1e3, f.x[k].z * 1e3)
 }
 
+/// Filled discs of the particles' radii, each with a darker rim.
 fn discs<'a>(
     f: &'a Frame,
     ks: &'a [usize],
     px: f64,
     color: RGBColor,
 ) -> impl Iterator<Item = Circle<(f64, f64), u32>> + 'a {
-    ks.iter().map(move |&k| {
+    let rim = RGBColor(
+        (color.0 as f64 * 0.7) as u8,
+        (color.1 as f64 * 0.7) as u8,
+        (color.2 as f64 * 0.7) as u8,
+    );
+    ks.iter().flat_map(move |&k| {
         let r = (f.radius[k] * 1e3 * px).round().max(1.0) as u32;
-        Circle::new(mm(f, k), r, color.filled())
+        [
+            Circle::new(mm(f, k), r, color.filled()),
+            Circle::new(mm(f, k), r, rim.stroke_width(1)),
+        ]
     })
 }
 
@@ -225,10 +239,10 @@ pub fn hoop_stress(f: &Frame, half_width: f64, path: &Path) -> Result<()> {
     register_font();
     let s = select(f, half_width)?;
     let draw = || -> std::result::Result<(), String> {
-        let (w, h) = size(&s, 110);
+        let (w, h) = size(&s, BAR_WIDTH);
         let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (main, bar) = root.split_horizontally(w - 110);
+        let (main, bar) = root.split_horizontally(w - BAR_WIDTH);
         let title = format!(
             "Circumferential stress, |y| < {:.2} mm, t = {:.1} us",
             half_width * 1e3,
@@ -247,11 +261,17 @@ pub fn hoop_stress(f: &Frame, half_width: f64, path: &Path) -> Result<()> {
                     .map(|&b| segment(f, b, stress_color(f.hoop[b]).stroke_width(3))),
             )
             .map_err(|e| e.to_string())?;
+        // A broken bond is marked at its current midpoint along its current chord, at most one
+        // element diameter long (the two particles may have flown far apart).
         let dark = BROKEN.stroke_width(3);
+        let d = 2.0 * f.radius.iter().sum::<f64>() / f.radius.len() as f64;
         chart
             .draw_series(s.broken.iter().map(|&b| {
                 let (p, q) = f.broken[b];
-                PathElement::new(vec![(p.x * 1e3, p.z * 1e3), (q.x * 1e3, q.z * 1e3)], dark)
+                let (mid, half) = (0.5 * (p + q), 0.5 * (q - p));
+                let half = half * (0.5 * d / half.length().max(0.5 * d));
+                let (a, c) = ((mid - half) * 1e3, (mid + half) * 1e3);
+                PathElement::new(vec![(a.x, a.z), (c.x, c.z)], dark)
             }))
             .map_err(|e| e.to_string())?
             .label(format!("broken bond ({})", s.broken.len()))
@@ -275,14 +295,15 @@ fn colour_bar(area: &DrawingArea<BitMapBackend<'_>, Shift>) -> std::result::Resu
     let mut bar = ChartBuilder::on(area)
         .margin_top(50)
         .margin_bottom(55)
-        .margin_right(50)
-        .y_label_area_size(45)
+        .margin_right(30)
+        .y_label_area_size(80)
         .build_cartesian_2d(0.0..1.0, -top..top)
         .map_err(|e| e.to_string())?;
     bar.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
         .y_desc("σ_θ (MPa)")
+        .y_label_formatter(&|v| format!("{v:.0}"))
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
         .draw()

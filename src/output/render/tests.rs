@@ -55,7 +55,7 @@ fn stress_colours_follow_the_sign() {
     for (sign, shown, absent) in [(1.0, red, blue), (-1.0, blue, red)] {
         let files = render_all(&frame(sign * 150e6), dir.path(), 0.5e-3).unwrap();
         let img = image::open(&files[1]).unwrap().to_rgb8();
-        let main = img.width() - 110;
+        let main = img.width() - super::slab::BAR_WIDTH;
         eprintln!(
             "hoop {sign:+}: {} px of the tension/compression colour in the slab",
             count(&img, main, shown)
