@@ -1,0 +1,151 @@
+//! End-to-end tests of the visual outputs: `impact --snapshot-every-us`, the VTK files of
+//! `impact` and `sample`, `shatter render` and `shatter report`.
+
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_shatter");
+
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(BIN).args(args).output().expect("run shatter");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn ok(args: &[&str]) -> String {
+    let (success, stdout, stderr) = run(args);
+    assert!(success, "shatter {args:?} failed:\n{stdout}\n{stderr}");
+    stdout
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// (time, file) of every DataSet of a .pvd file.
+fn pvd(path: &Path) -> Vec<(f64, String)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let attr = |tag: &str, k: &str| {
+        let key = format!("{k}=\"");
+        let s = tag.find(&key).unwrap() + key.len();
+        tag[s..s + tag[s..].find('"').unwrap()].to_string()
+    };
+    text.split("<DataSet")
+        .skip(1)
+        .map(|t| (attr(t, "timestep").parse().unwrap(), attr(t, "file")))
+        .collect()
+}
+
+fn number_of_points(vtu: &Path) -> usize {
+    let text = std::fs::read_to_string(vtu).unwrap();
+    let s = text.find("NumberOfPoints=\"").unwrap() + 16;
+    text[s..s + text[s..].find('"').unwrap()].parse().unwrap()
+}
+
+#[test]
+fn impact_snapshots_render_and_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    ok(&[
+        "impact",
+        "--radius-mm",
+        "1.5",
+        "--velocity-m-s",
+        "150",
+        "--max-time-us",
+        "6",
+        "--snapshot-every-us",
+        "2",
+        "--thermo-every",
+        "30",
+        "-o",
+        p(&out),
+    ]);
+    // Snapshots at 0, 2, 4 and 6 us, three parts each.
+    let entries = pvd(&out.join("vtk/shatter.pvd"));
+    let times: Vec<f64> = entries.iter().step_by(3).map(|e| e.0).collect();
+    assert_eq!(times.len(), 4, "{entries:?}");
+    for (k, t) in times.iter().enumerate() {
+        assert!((t - 2e-6 * k as f64).abs() < 1e-12, "snapshot {k} at {t}");
+    }
+    assert_eq!(entries[11].1, "broken_000003.vtu");
+    for (_, f) in &entries {
+        assert!(out.join("vtk").join(f).is_file(), "{f}");
+    }
+    // thermo.csv keeps its own interval (every 30 steps, 0.3 us) and the final row.
+    let thermo = std::fs::read_to_string(out.join("thermo.csv")).unwrap();
+    let t: Vec<f64> = thermo
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(t.len(), 600 / 30 + 1, "rows at 0, 0.3, ..., 6 us");
+    assert!((t[1] - 0.3e-6).abs() < 1e-12 && (t[20] - 6e-6).abs() < 1e-12);
+
+    let printed = ok(&["render", p(&out), "--time-us", "2.4"]);
+    assert!(
+        printed.contains("t = 2.00 us"),
+        "nearest snapshot: {printed}"
+    );
+    for f in ["slab_phases.png", "slab_hoop_stress.png", "fragments.png"] {
+        let bytes = std::fs::read(out.join("render").join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+    ok(&["report", p(&out)]);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert_eq!(html.matches("<img src=\"data:image/png;base64,").count(), 3);
+    assert!(html.contains("largest_fragment_mass_fraction") && html.contains("[beams]"));
+}
+
+#[test]
+fn final_state_is_written_without_the_flag() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    ok(&[
+        "impact",
+        "--radius-mm",
+        "1",
+        "--velocity-m-s",
+        "50",
+        "--max-time-us",
+        "1.05",
+        "-o",
+        p(&out),
+    ]);
+    let entries = pvd(&out.join("vtk/shatter.pvd"));
+    assert_eq!(entries.len(), 3, "one snapshot: {entries:?}");
+    assert!(
+        (entries[0].0 - 1.05e-6).abs() < 1e-12,
+        "at the end: {}",
+        entries[0].0
+    );
+    let (success, _, err) = run(&["impact", "--snapshot-every-us", "0", "-o", p(&out)]);
+    assert!(
+        !success && err.contains("--snapshot-every-us 0 is invalid"),
+        "{err}"
+    );
+}
+
+#[test]
+fn sample_is_written_for_paraview_and_renders() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    ok(&["sample", "crystalline", "--radius-mm", "1.2", "-o", p(&dir)]);
+    let rows = std::fs::read_to_string(dir.join("particles.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(
+        number_of_points(&dir.join("vtk/particles_000000.vtu")),
+        rows
+    );
+    assert_eq!(number_of_points(&dir.join("vtk/broken_000000.vtu")), 0);
+    ok(&["render", p(&dir)]);
+    assert!(dir.join("render/slab_phases.png").is_file());
+    let (success, _, err) = run(&["report", p(&dir)]);
+    assert!(!success && err.contains("neither a run folder"), "{err}");
+}
