@@ -130,6 +130,25 @@ fn list(dir: &Path, ext: &str, deep: bool) -> Vec<PathBuf> {
     out
 }
 
+/// A table cell: floats (as written by the CSV and JSON files, up to 17 digits) shortened to
+/// six significant digits; anything else as it is.
+fn cell(s: &str) -> String {
+    let float_like = s.contains(['.', 'e', 'E'])
+        && !s.contains(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E');
+    match s.parse::<f64>() {
+        Ok(v) if float_like && v.is_finite() => {
+            let a = v.abs();
+            if a != 0.0 && !(1e-3..1e6).contains(&a) {
+                format!("{v:.5e}")
+            } else {
+                let t = format!("{v:.6}");
+                t.trim_end_matches('0').trim_end_matches('.').to_string()
+            }
+        }
+        _ => s.to_string(),
+    }
+}
+
 /// HTML-escapes text.
 pub fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -213,7 +232,7 @@ impl Page {
             }
             self.body.push_str("<tr>");
             for c in &rec {
-                let _ = write!(self.body, "<td>{}</td>", escape(c));
+                let _ = write!(self.body, "<td>{}</td>", escape(&cell(c)));
             }
             self.body.push_str("</tr>\n");
         }
@@ -287,6 +306,12 @@ mod tests {
         assert!(html.contains("40 of 50 rows shown") && html.contains("<td>1521</td>"));
         assert!(!html.contains("<td>1600</td>"), "row 41 is cut");
         assert!(html.contains("time_step_s = 1e-8"));
+        assert_eq!(cell("0.5645161290322581"), "0.564516");
+        assert_eq!(cell("1.6689e-5"), "1.66890e-5");
+        assert_eq!(
+            (cell("12"), cell("max_time")),
+            ("12".into(), "max_time".into())
+        );
         assert!(
             !html.contains("http://") && !html.contains("https://"),
             "no external URL"

@@ -60,7 +60,7 @@ PY
 # Prints the marker line of page $1; its browser log goes to $2.
 marker() {
     timeout 120 "${browser[@]}" --enable-logging=stderr --v=0 --virtual-time-budget=10000 \
-        --dump-dom "file://$1" 2>"$2" | grep -o 'SHATTER-CHECK[^<]*' || true
+        --dump-dom "file://$1" 2>"$2" | grep -o 'SHATTER-CHECK images=[0-9]* broken=[0-9]* errors=[0-9]*' || true
 }
 
 # Self-test: a corrupt image and a console error must be caught.
