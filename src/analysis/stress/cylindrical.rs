@@ -94,7 +94,7 @@ mod tests {
         // p I + q z z: the same components at every azimuth and radius, no shear.
         let s = tensor([[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 5.0]]);
         for k in 0..12 {
-            let th = k as f64 * 0.5236 + 0.1;
+            let th = k as f64 * 0.53 + 0.1;
             let c = to_cylindrical(&s, DVec3::new(3.0 * th.cos(), 3.0 * th.sin(), -1.0));
             assert!((c.rr() - 2.0).abs() < 1e-14 && (c.tt() - 2.0).abs() < 1e-14);
             assert!((c.zz() - 5.0).abs() < 1e-14);
