@@ -18,6 +18,7 @@ pub mod fits;
 pub mod fragments;
 pub mod maps;
 pub mod report;
+pub mod stress;
 #[cfg(test)]
 mod synthetic;
 pub mod tables;

@@ -3,6 +3,7 @@
 mod bench;
 mod campaign;
 mod impact;
+mod render;
 mod sample;
 
 use std::process::ExitCode;
@@ -35,6 +36,10 @@ enum Command {
     Export(campaign::ExportArgs),
     /// Ensemble statistics of a campaign: tables, fits and figures in DIR/analysis.
     Analyze(campaign::AnalyzeArgs),
+    /// Draw PNG pictures (cross-sections, fragments) of a run or sample folder into DIR/render.
+    Render(render::RenderArgs),
+    /// Write one self-contained DIR/report.html for a run or campaign folder.
+    Report(render::ReportArgs),
 }
 
 /// Runs the command; errors are printed with their context and give exit code 1.
@@ -63,5 +68,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Campaign(a) => campaign::run(a, rayon::current_num_threads()),
         Command::Export(a) => campaign::export(a),
         Command::Analyze(a) => campaign::analyze(a),
+        Command::Render(a) => render::run(a),
+        Command::Report(a) => render::report(a),
     })
 }

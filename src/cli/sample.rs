@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 
+use shatter::dem::Simulation;
+use shatter::output::VtkSeries;
 use shatter::params::Params;
 use shatter::sample::stats::SampleStats;
 use shatter::sample::{
@@ -54,7 +56,7 @@ pub struct PackedArgs {
 struct CrystallineCmd {
     #[command(flatten)]
     generator: CrystallineArgs,
-    /// Output sample folder (particles.csv, bonds.csv).
+    /// Output sample folder (particles.csv, bonds.csv, and vtk/ for ParaView).
     #[arg(short, long)]
     out: PathBuf,
 }
@@ -92,7 +94,7 @@ pub fn load_params(path: &Option<PathBuf>) -> anyhow::Result<Params> {
 }
 
 pub fn run(args: SampleArgs) -> anyhow::Result<()> {
-    let (sample, stats, out) = match args.kind {
+    let (sample, stats, out, params) = match args.kind {
         SampleKind::Crystalline(c) => {
             let params = load_params(&c.generator.params)?;
             let started = std::time::Instant::now();
@@ -100,7 +102,7 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
             let mut stats =
                 SampleStats::measure(&s, "crystalline", c.generator.radius_mm * 1e-3, None);
             stats.generation_time_s = started.elapsed().as_secs_f64();
-            (s, stats, c.out)
+            (s, stats, c.out, params)
         }
         SampleKind::Amorphous(c) => {
             let params = load_params(&c.generator.params)?;
@@ -109,7 +111,7 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
                 &params,
                 c.generator.seed,
             )?;
-            (s, stats, c.out)
+            (s, stats, c.out, params)
         }
         SampleKind::Multiphase(c) => {
             let params = load_params(&c.generator.params)?;
@@ -121,11 +123,14 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
             std::fs::create_dir_all(&c.out)
                 .with_context(|| format!("creating {}", c.out.display()))?;
             grains.write(&c.out)?;
-            (s, stats, c.out)
+            (s, stats, c.out, params)
         }
     };
     io::write_sample(&sample, &out).context("writing the sample folder")?;
     stats.write(&out)?;
+    // The sample at rest as a ParaView snapshot (zero stress, nothing broken).
+    let sim = Simulation::new(&sample, &params, 0)?;
+    VtkSeries::create(&out.join("vtk"), &sample, &sample.position)?.write(&sim)?;
     println!("{}\n-> {}", stats.describe(), out.display());
     Ok(())
 }
