@@ -21,7 +21,7 @@ pub struct PackingParams {
     /// Solid fraction of the expanded hcp lattice the particles start on. Default 0.45
     /// (below hcp melting, so the lattice memory is lost quickly).
     pub initial_fraction: f64,
-    /// RMS speed of the initial random velocities, m/s. Default 2.
+    /// RMS speed of the initial random velocities, m/s. Default 1.5.
     pub speed_m_s: f64,
     /// Steps over which the confinement shrinks (or the interstitial particles grow).
     /// Default 12000.
@@ -49,7 +49,7 @@ impl Default for PackingParams {
             packing_fraction: 0.63,
             radius_dispersion: 0.0,
             initial_fraction: 0.45,
-            speed_m_s: 2.0,
+            speed_m_s: 1.5,
             compress_steps: 12_000,
             settle_steps: 4_000,
             compress_cooling_steps: 3_000.0,
@@ -71,6 +71,10 @@ pub struct GrainParams {
     pub count: usize,
     /// Radius the grain `count` refers to, m. Default 12.7 mm, the paper's sample size.
     pub reference_radius_m: f64,
+    /// Radius of the grains' confining sphere over the sample radius. Default 1.1: the grains
+    /// fill the whole sample and are cut by its surface (the paper counts 46 of its 100
+    /// crystallites inside the sample), instead of leaving an amorphous skin.
+    pub confinement_ratio: f64,
     /// Shapes in the pool (random convex hulls, each an individually stretched instance).
     pub pool_size: usize,
     /// Points on the unit sphere whose hull makes one pool shape.
@@ -106,13 +110,14 @@ impl Default for GrainParams {
         Self {
             count: 100,
             reference_radius_m: 12.7e-3,
+            confinement_ratio: 1.1,
             pool_size: 20,
             shape_vertices: 24,
             shape_stretch: 0.3,
             gev_location: 0.9,
             gev_scale: 0.2,
             gev_shape: -0.1,
-            initial_fraction: 0.25,
+            initial_fraction: 0.2,
             moves_per_grain: 200,
             ds: 0.02,
             dr: 0.02,
@@ -199,6 +204,13 @@ impl GrainParams {
             ));
         }
         positive("grains.reference_radius_m", self.reference_radius_m)?;
+        in_range(
+            "grains.confinement_ratio",
+            self.confinement_ratio,
+            0.5,
+            2.0,
+            "a number in (0.5, 2]",
+        )?;
         if self.pool_size == 0 {
             return Err(Error::param("grains.pool_size", 0, "at least 1"));
         }

@@ -147,13 +147,13 @@ impl Grain {
     }
 }
 
-/// Packs grains into a sphere of `radius` (m) per Appendix A.
+/// Packs `count` grains into a sphere of `radius` (m) per Appendix A.
 pub fn pack_grains(
     radius: f64,
+    count: usize,
     g: &GrainParams,
     rng: &mut Xoshiro256PlusPlus,
 ) -> Result<GrainPacking> {
-    let count = g.count_for(radius);
     let pool = shape_pool(g, rng);
     let gev = Gev {
         location: g.gev_location,
@@ -361,7 +361,7 @@ mod tests {
         };
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
         let r = 5e-3;
-        let p = pack_grains(r, &g, &mut rng).unwrap();
+        let p = pack_grains(r, 30, &g, &mut rng).unwrap();
         assert_eq!(p.grains.len(), 30);
         assert!(
             (p.initial_fraction - g.initial_fraction).abs() < 1e-9,

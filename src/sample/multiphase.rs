@@ -1,7 +1,8 @@
 //! Multiphase (type III) samples: polyhedral crystallites in an amorphous matrix (paper
 //! Section II and Appendix A; MODEL.md section 5).
 //!
-//! 1. Grains are packed in the sample sphere by Appendix A ([`super::grains`]).
+//! 1. Grains are packed by Appendix A ([`super::grains`]) in a sphere `grains.confinement_ratio`
+//!    times the sample's, so that the sample is cut from the grain packing.
 //! 2. Each grain is filled with an hcp lattice (spacing d) in its own random orientation,
 //!    centred on its centroid: sites inside the grain (up to r/2 beyond its faces) and the
 //!    sphere become crystalline
@@ -72,7 +73,12 @@ pub fn multiphase_sphere(
     let r = 0.5 * d;
     check_radius(radius, d)?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let packing = pack_grains(radius, &params.grains, &mut rng)?;
+    let packing = pack_grains(
+        radius * params.grains.confinement_ratio,
+        params.grains.count_for(radius),
+        &params.grains,
+        &mut rng,
+    )?;
 
     // Crystallites: lattice sites inside each grain; where two grains' sites come closer than
     // d across their shared face, the later grain's site is dropped.
@@ -136,7 +142,11 @@ pub fn multiphase_sphere(
     check_packing(&packed, params)?;
     // Where the growth jammed short of full size, interstitial particles that would overlap at
     // full size are removed (in pair order), so the sample starts stress-free.
-    let mut removed = vec![false; n];
+    // The wall holds the packing with overlaps below the inflation: a particle poking out of
+    // the sphere at full size (by a tiny fraction of r) is removed too.
+    let mut removed: Vec<bool> = (0..n)
+        .map(|k| mobile[k] && packed.position[k].length() + r > radius)
+        .collect();
     let grid = CellGrid::new(&packed.position, d);
     for (a, b) in grid.pairs(&packed.position, |_, _, dist| dist < d * (1.0 - 1e-9)) {
         let (a, b) = (a as usize, b as usize);
