@@ -140,15 +140,20 @@ impl CellGrid {
     /// All pairs (i < j) accepted by `accept(i, j, distance)`, sorted by (i, j); the grid's cell
     /// side must be at least the largest accepted distance.
     ///
-    /// Each pair is examined once: a point meets the later points of its own cell and all
-    /// points of the 13 neighbour cells that come after its cell in (x, y, z) order. Pairs
-    /// farther apart than the cell side are dropped before `accept` sees them.
+    /// Each pair is examined once: the points of a cell meet the later points of their own cell
+    /// and all points of the 13 neighbour cells that come after it in (x, y, z) order. The work
+    /// goes cell by cell (the 13 neighbour runs are looked up once per cell, not per point), and
+    /// the distance tests run over contiguous runs of the cell-ordered coordinates. Pairs farther
+    /// apart than the cell side are dropped before `accept` sees them. The result is sorted by a
+    /// counting sort on i and a short insertion sort on j per i, so it does not depend on the
+    /// thread count.
     pub fn pairs(
         &self,
         points: &[DVec3],
         accept: impl Fn(usize, usize, f64) -> bool + Sync,
     ) -> Vec<(u32, u32)> {
-        const CHUNK: usize = 1024;
+        /// Cell runs per parallel work unit (at least this many points; cells are never split).
+        const CHUNK: usize = 2048;
         const FORWARD: [(i64, i64, i64); 13] = [
             (0, 0, 1),
             (0, 1, -1),
@@ -164,44 +169,128 @@ impl CellGrid {
             (1, 1, 0),
             (1, 1, 1),
         ];
-        let n = self.entries.len();
         // Points in cell order, so the scans below read memory in runs.
-        let sorted: Vec<DVec3> = self.entries.iter().map(|&p| points[p as usize]).collect();
+        let sorted: Vec<DVec3> = self.entries.par_iter().map(|&p| points[p as usize]).collect();
+        // Runs of equal cells in `entries`: (start, end) of each occupied cell.
+        let runs = self.occupied_runs(&sorted);
+        // Work units of whole cells, about CHUNK points each.
+        let mut units = vec![0usize];
+        let mut acc = 0;
+        for (k, r) in runs.iter().enumerate() {
+            acc += r.1 - r.0;
+            if acc >= CHUNK {
+                units.push(k + 1);
+                acc = 0;
+            }
+        }
+        if *units.last().unwrap() != runs.len() {
+            units.push(runs.len());
+        }
         let cut2 = self.cell * self.cell;
-        let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
+        let chunks: Vec<Vec<(u32, u32)>> = units
+            .par_windows(2)
+            .map(|u| {
                 let mut out = Vec::new();
-                let mut test = |e: usize, f: usize| {
-                    let d2 = (sorted[f] - sorted[e]).length_squared();
-                    if d2 < cut2 {
-                        let (a, b) = (self.entries[e] as usize, self.entries[f] as usize);
-                        let (i, j) = (a.min(b), a.max(b));
-                        if accept(i, j, d2.sqrt()) {
-                            out.push((i as u32, j as u32));
+                let mut near: Vec<(u32, u32)> = Vec::new();
+                let mut others: Vec<std::ops::Range<usize>> = Vec::with_capacity(14);
+                for &(start, end) in &runs[u[0]..u[1]] {
+                    let k = Self::key(sorted[start], self.cell);
+                    others.clear();
+                    for d in FORWARD {
+                        let r = self.cell_range((k.0 + d.0, k.1 + d.1, k.2 + d.2));
+                        if !r.is_empty() {
+                            others.push(r);
                         }
                     }
-                };
-                let range = c * CHUNK..((c + 1) * CHUNK).min(n);
-                for (e, &p) in range.clone().zip(&sorted[range]) {
-                    let k = Self::key(p, self.cell);
-                    // Later points of the own cell (each pair of a cell once).
-                    for f in e + 1..self.cell_range(k).end {
-                        test(e, f);
+                    near.clear();
+                    for e in start..end {
+                        let pe = sorted[e];
+                        for (f, pf) in sorted[e + 1..end].iter().enumerate() {
+                            if (*pf - pe).length_squared() < cut2 {
+                                near.push((e as u32, (e + 1 + f) as u32));
+                            }
+                        }
+                        for r in &others {
+                            for (f, pf) in sorted[r.clone()].iter().enumerate() {
+                                if (*pf - pe).length_squared() < cut2 {
+                                    near.push((e as u32, (r.start + f) as u32));
+                                }
+                            }
+                        }
                     }
-                    for d in FORWARD {
-                        for f in self.cell_range((k.0 + d.0, k.1 + d.1, k.2 + d.2)) {
-                            test(e, f);
+                    for &(e, f) in &near {
+                        let (a, b) = (
+                            self.entries[e as usize] as usize,
+                            self.entries[f as usize] as usize,
+                        );
+                        let (i, j) = (a.min(b), a.max(b));
+                        let d = (sorted[f as usize] - sorted[e as usize]).length();
+                        if accept(i, j, d) {
+                            out.push((i as u32, j as u32));
                         }
                     }
                 }
                 out
             })
             .collect();
-        let mut pairs = chunks.concat();
-        pairs.par_sort_unstable();
-        pairs
+        sort_pairs(chunks, points.len())
     }
+
+    /// (start, end) in `entries` of every occupied cell, in cell order.
+    fn occupied_runs(&self, sorted: &[DVec3]) -> Vec<(usize, usize)> {
+        match &self.cells {
+            Cells::Dense(offsets) => offsets
+                .windows(2)
+                .filter(|w| w[1] > w[0])
+                .map(|w| (w[0] as usize, w[1] as usize))
+                .collect(),
+            Cells::Sparse(_) => {
+                let mut runs = Vec::new();
+                let mut start = 0;
+                while start < sorted.len() {
+                    let k = Self::key(sorted[start], self.cell);
+                    let end = self.cell_range(k).end;
+                    runs.push((start, end));
+                    start = end;
+                }
+                runs
+            }
+        }
+    }
+}
+
+/// Pairs (i < j) from `chunks`, sorted by (i, j): a counting sort on i over `n_points`, then an
+/// insertion sort on j within each i (a particle has a handful of pairs).
+fn sort_pairs(chunks: Vec<Vec<(u32, u32)>>, n_points: usize) -> Vec<(u32, u32)> {
+    let total: usize = chunks.iter().map(Vec::len).sum();
+    let mut offsets = vec![0u32; n_points + 1];
+    for c in &chunks {
+        for &(i, _) in c {
+            offsets[i as usize + 1] += 1;
+        }
+    }
+    for k in 0..n_points {
+        offsets[k + 1] += offsets[k];
+    }
+    let mut cursor = offsets.clone();
+    let mut out = vec![(0u32, 0u32); total];
+    for c in &chunks {
+        for &(i, j) in c {
+            out[cursor[i as usize] as usize] = (i, j);
+            cursor[i as usize] += 1;
+        }
+    }
+    for w in offsets.windows(2) {
+        let run = &mut out[w[0] as usize..w[1] as usize];
+        for a in 1..run.len() {
+            let mut b = a;
+            while b > 0 && run[b - 1].1 > run[b].1 {
+                run.swap(b - 1, b);
+                b -= 1;
+            }
+        }
+    }
+    out
 }
 
 /// Contact candidates: pairs closer than r_i + r_j + skin, with their incidence lists.

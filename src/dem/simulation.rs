@@ -374,6 +374,12 @@ impl Simulation {
             });
     }
 
+    /// Rebuilds the contact candidates now (for timing the rebuild; a run rebuilds by itself).
+    #[doc(hidden)]
+    pub fn rebuild_neighbors_for_bench(&mut self) {
+        self.rebuild_neighbors();
+    }
+
     /// Stage 2: rebuild the contact candidates when stale; true when rebuilt.
     fn update_neighbors(&mut self) -> bool {
         let stale = self.contacts.is_stale(&self.particles.x);
