@@ -106,9 +106,10 @@ impl CellGrid {
         }
     }
 
+    #[inline]
     fn key(p: DVec3, cell: f64) -> (i64, i64, i64) {
-        let c = (p / cell).floor();
-        (c.x as i64, c.y as i64, c.z as i64)
+        let c = p / cell;
+        (floor_i64(c.x), floor_i64(c.y), floor_i64(c.z))
     }
 
     /// Positions in `entries` of the points binned in cell `k`.
@@ -202,23 +203,28 @@ impl CellGrid {
                             others.push(r);
                         }
                     }
+                    // Branch-free tests: every candidate is written, and the count advances
+                    // only for those within the cut (about half of them, so a branch would
+                    // mispredict often).
+                    let own = end - start;
+                    let bound = own * (own + others.iter().map(|r| r.len()).sum::<usize>());
                     near.clear();
+                    near.resize(bound, (0, 0));
+                    let mut count = 0;
                     for e in start..end {
                         let pe = sorted[e];
                         for (f, pf) in sorted[e + 1..end].iter().enumerate() {
-                            if (*pf - pe).length_squared() < cut2 {
-                                near.push((e as u32, (e + 1 + f) as u32));
-                            }
+                            near[count] = (e as u32, (e + 1 + f) as u32);
+                            count += usize::from((*pf - pe).length_squared() < cut2);
                         }
                         for r in &others {
                             for (f, pf) in sorted[r.clone()].iter().enumerate() {
-                                if (*pf - pe).length_squared() < cut2 {
-                                    near.push((e as u32, (r.start + f) as u32));
-                                }
+                                near[count] = (e as u32, (r.start + f) as u32);
+                                count += usize::from((*pf - pe).length_squared() < cut2);
                             }
                         }
                     }
-                    for &(e, f) in &near {
+                    for &(e, f) in &near[..count] {
                         let (a, b) = (
                             self.entries[e as usize] as usize,
                             self.entries[f as usize] as usize,
@@ -257,6 +263,13 @@ impl CellGrid {
             }
         }
     }
+}
+
+/// `v.floor() as i64` without the libm call (the default x86-64 target has no SSE4.1 `roundsd`).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t.saturating_sub(i64::from((t as f64) > v))
 }
 
 /// Pairs (i < j) from `chunks`, sorted by (i, j): a counting sort on i over `n_points`, then an
