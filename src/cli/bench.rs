@@ -37,6 +37,10 @@ pub struct BenchArgs {
     /// Steps timed per case.
     #[arg(long, default_value_t = 500)]
     steps: u64,
+    /// Time about this many bond-steps per case instead (steps = this / bonds, between 10 and
+    /// --steps), so a scaling sweep spends similar time on every size.
+    #[arg(long)]
+    bond_steps: Option<f64>,
     /// Thread counts to compare.
     #[arg(long, value_delimiter = ',', default_values_t = [1, 2])]
     threads: Vec<usize>,
@@ -65,6 +69,7 @@ pub struct BenchArgs {
 /// One timed case.
 struct Row {
     label: String,
+    steps: u64,
     particles: usize,
     bonds: usize,
     threads: usize,
@@ -114,17 +119,21 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     for round in 0..a.repeat {
         for (label, sample) in &cases {
             for &threads in &a.threads {
-                let row = time_case(&a, &params, label, sample, threads, round)?;
-                print_row(&row, a.steps);
+                let steps = match a.bond_steps {
+                    Some(bs) => ((bs / sample.bonds.len().max(1) as f64) as u64).clamp(10, a.steps),
+                    None => a.steps,
+                };
+                let row = time_case(&a, &params, label, sample, threads, round, steps)?;
+                print_row(&row);
                 rows.push(row);
             }
         }
     }
     if let Some(path) = &a.csv {
-        write_csv(path, &rows, a.steps)?;
+        write_csv(path, &rows)?;
     }
     if let Some(prefix) = &a.plot {
-        plot_scaling(prefix, &rows, a.steps)?;
+        plot_scaling(prefix, &rows)?;
     }
     Ok(())
 }
@@ -136,6 +145,7 @@ fn time_case(
     sample: &Sample,
     threads: usize,
     round: usize,
+    steps: u64,
 ) -> anyhow::Result<Row> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -156,12 +166,13 @@ fn time_case(
         imp.sim.timers = StageTimes::default();
         let broken0 = imp.sim.broken_bonds();
         let start = Instant::now();
-        for _ in 0..a.steps {
+        for _ in 0..steps {
             imp.sim.step();
         }
         let wall = start.elapsed().as_secs_f64();
         Ok(Row {
             label: label.to_string(),
+            steps,
             particles: imp.sim.particles.len(),
             bonds: imp.sim.n_bonds_initial,
             threads,
@@ -173,7 +184,8 @@ fn time_case(
     })
 }
 
-fn print_row(r: &Row, steps: u64) {
+fn print_row(r: &Row) {
+    let steps = r.steps;
     let per = 1e9 * r.wall / steps as f64;
     let t = &r.timers;
     let pct = |x: f64| 100.0 * x / r.wall;
@@ -198,7 +210,7 @@ fn print_row(r: &Row, steps: u64) {
     );
 }
 
-fn write_csv(path: &PathBuf, rows: &[Row], steps: u64) -> anyhow::Result<()> {
+fn write_csv(path: &PathBuf, rows: &[Row]) -> anyhow::Result<()> {
     let mut f = std::io::BufWriter::new(
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
     );
@@ -208,6 +220,7 @@ fn write_csv(path: &PathBuf, rows: &[Row], steps: u64) -> anyhow::Result<()> {
     )?;
     for r in rows {
         let t = &r.timers;
+        let steps = r.steps;
         writeln!(
             f,
             "{},{},{},{},{},{},{:.6},{:.3},{:.4},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}",
@@ -236,7 +249,7 @@ fn write_csv(path: &PathBuf, rows: &[Row], steps: u64) -> anyhow::Result<()> {
 
 /// The scaling figure: per thread count, the best round's ns per bond-step (left) and ms per
 /// step (right) against particles, both on log-scaled particle axes.
-fn plot_scaling(prefix: &std::path::Path, rows: &[Row], steps: u64) -> anyhow::Result<()> {
+fn plot_scaling(prefix: &std::path::Path, rows: &[Row]) -> anyhow::Result<()> {
     use plotters::prelude::*;
     shatter::plot::register_font();
     let mut threads: Vec<usize> = rows.iter().map(|r| r.threads).collect();
@@ -258,12 +271,13 @@ fn plot_scaling(prefix: &std::path::Path, rows: &[Row], steps: u64) -> anyhow::R
                 let best = rows
                     .iter()
                     .filter(|r| r.threads == th && r.particles == n)
-                    .min_by(|a, b| a.wall.total_cmp(&b.wall))
+                    .min_by(|a, b| (a.wall / a.steps as f64).total_cmp(&(b.wall / b.steps as f64)))
                     .expect("a row of this size");
+                let steps = best.steps as f64;
                 pts.push((
                     n as f64,
-                    1e9 * best.wall / (steps as f64 * best.bonds.max(1) as f64),
-                    1e3 * best.wall / steps as f64,
+                    1e9 * best.wall / (steps * best.bonds.max(1) as f64),
+                    1e3 * best.wall / steps,
                 ));
             }
             (th, pts)
