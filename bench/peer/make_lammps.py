@@ -81,7 +81,8 @@ def main():
     f_sc = k_s * theta_th * length
     tau_tc = 1e3 * k_t * theta_th
     tau_bc = k_b * theta_th
-    g = 1e-4  # kg/s, Table I's gamma (axial and shear damping)
+    g = 1e-4  # kg/s, Table I's gamma: bond axial and shear damping, contact normal damping
+    # (`damping velocity`: F = -g v_n) and viscous friction (x_gamma_t = 1: gamma_t = g)
     g_rot = g * (0.5 * d) ** 2  # the same damping at the lever arm r: N m s / rad
     skin = 0.25 * d  # shatter's default Verlet skin
     with open(a.input, "w") as f:
@@ -96,11 +97,11 @@ comm_modify     vel yes
 special_bonds   lj 0.0 1.0 1.0 coul 1.0 1.0 1.0
 read_data       {a.data}
 pair_style      granular
-pair_coeff      * * hertz/material 3e9 0.0 0.2 tangential linear_nohistory 1.0 1.0 damping velocity
+pair_coeff      * * hertz/material 3e9 {g} 0.2 tangential linear_nohistory 1.0 1.0 damping velocity
 bond_style      bpm/rotational
 bond_coeff      1 {k_r:.9g} {k_s:.9g} {k_t:.9g} {k_b:.9g} {f_rc:.9g} {f_sc:.9g} {tau_tc:.9g} {tau_bc:.9g} {g} {g} {g_rot:.9g} {g_rot:.9g}
 fix             1 all nve/bpm/sphere
-fix             3 all wall/gran granular hertz/material 1e12 0.0 0.2 tangential linear_nohistory 1.0 1.0 damping velocity zplane 0.0 NULL
+fix             3 all wall/gran granular hertz/material 1e12 {g} 0.2 tangential linear_nohistory 1.0 1.0 damping velocity zplane 0.0 NULL
 neighbor        {skin:.9g} bin
 neigh_modify    every 1 delay 0 check yes
 timestep        {a.dt:.9g}
