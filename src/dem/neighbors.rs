@@ -171,7 +171,11 @@ impl CellGrid {
             (1, 1, 1),
         ];
         // Points in cell order, so the scans below read memory in runs.
-        let sorted: Vec<DVec3> = self.entries.par_iter().map(|&p| points[p as usize]).collect();
+        let sorted: Vec<DVec3> = self
+            .entries
+            .par_iter()
+            .map(|&p| points[p as usize])
+            .collect();
         // Runs of equal cells in `entries`: (start, end) of each occupied cell.
         let runs = self.occupied_runs(&sorted);
         // Work units of whole cells, about CHUNK points each.
