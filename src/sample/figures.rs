@@ -22,7 +22,7 @@ fn normalised(v: &[f64]) -> Vec<f64> {
 /// Probability density histogram of `v` on [lo, hi).
 fn density(v: &[f64], lo: f64, hi: f64) -> Vec<(f64, f64)> {
     let w = (hi - lo) / BINS as f64;
-    let mut c = vec![0usize; BINS];
+    let mut c = [0usize; BINS];
     for x in v {
         let k = ((x - lo) / w).floor();
         if k >= 0.0 && (k as usize) < BINS {

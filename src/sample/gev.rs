@@ -68,7 +68,7 @@ impl Gev {
         let l1 = b0;
         let l2 = 2.0 * b1 - b0;
         let l3 = 6.0 * b2 - 6.0 * b1 + b0;
-        if !(l2 > 0.0) {
+        if l2.is_nan() || l2 <= 0.0 {
             return None;
         }
         let t3 = l3 / l2;

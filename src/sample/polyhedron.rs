@@ -64,7 +64,7 @@ impl Polyhedron {
             volume += v;
             moment += v * (inner + a + b + c) / 4.0;
         }
-        if !(volume > 0.0) {
+        if volume.is_nan() || volume <= 0.0 {
             return None;
         }
         Some(Self {
