@@ -117,7 +117,7 @@ impl Default for GrainParams {
             gev_location: 0.9,
             gev_scale: 0.2,
             gev_shape: -0.1,
-            initial_fraction: 0.2,
+            initial_fraction: 0.215,
             moves_per_grain: 200,
             ds: 0.02,
             dr: 0.02,
