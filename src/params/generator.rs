@@ -21,7 +21,7 @@ pub struct PackingParams {
     /// Solid fraction of the expanded hcp lattice the particles start on. Default 0.45
     /// (below hcp melting, so the lattice memory is lost quickly).
     pub initial_fraction: f64,
-    /// RMS speed of the initial random velocities, m/s. Default 1.5.
+    /// RMS speed of the initial random velocities, m/s. Default 2.
     pub speed_m_s: f64,
     /// Steps over which the confinement shrinks (or the interstitial particles grow).
     /// Default 12000.
@@ -49,7 +49,7 @@ impl Default for PackingParams {
             packing_fraction: 0.63,
             radius_dispersion: 0.0,
             initial_fraction: 0.45,
-            speed_m_s: 1.5,
+            speed_m_s: 2.0,
             compress_steps: 12_000,
             settle_steps: 4_000,
             compress_cooling_steps: 3_000.0,

@@ -40,7 +40,7 @@ use crate::{Error, Result};
 /// The wall holds while its largest overlap (over r) exceeds this multiple of
 /// `packing.inflation`: the static pair overlaps under that pressure stay below the inflation,
 /// while the wall still moves through the brief, shallower overlaps of gas collisions.
-const HOLD: f64 = 0.5;
+const HOLD: f64 = 1.0;
 
 /// Growth holds while the largest pair overlap (over r_i + r_j) exceeds this multiple of
 /// `packing.inflation`, so static overlaps stay well inside what the inflation removes.
