@@ -16,7 +16,7 @@ use shatter::params::Params;
 use shatter::sample::amorphous::amorphous_sphere;
 use shatter::sample::multiphase::multiphase_sphere;
 use shatter::sample::stats::SampleStats;
-use shatter::sample::{BondLabel, Phase, Sample};
+use shatter::sample::{BondLabel, Phase, Sample, sphere_volume};
 
 const D: f64 = 0.5e-3;
 
@@ -134,9 +134,9 @@ fn amorphous_sample_meets_the_paper_targets() {
         .iter()
         .zip(&s.radius)
         .filter(|(p, _)| p.length() < ri)
-        .map(|(_, r)| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .map(|(_, r)| sphere_volume(*r))
         .sum();
-    let phi = v / (4.0 / 3.0 * std::f64::consts::PI * ri.powi(3));
+    let phi = v / (sphere_volume(ri));
     // The wall holds the packing at a pressure that leaves overlaps of up to the inflation;
     // in an 8-diameter sphere that pressure reaches the whole interior and packs it ~0.01
     // denser than the 12 mm sphere as a whole (0.630).

@@ -20,6 +20,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::crystalline::hcp_sites;
 use super::packing::{Packed, Schedule, pack};
+use super::sphere_volume;
 use super::stats::SampleStats;
 use super::voronoi::voronoi_pairs;
 use super::{BondLabel, Phase, Sample, SampleBond};
@@ -41,7 +42,7 @@ pub(crate) fn draw_radii(
         } else {
             r
         };
-        total += 4.0 / 3.0 * std::f64::consts::PI * ri.powi(3);
+        total += sphere_volume(ri);
         radii.push(ri);
     }
     radii
@@ -99,7 +100,7 @@ pub fn amorphous_sphere(radius: f64, params: &Params, seed: u64) -> Result<(Samp
     let d = params.elements.diameter_m;
     check_radius(radius, d)?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
-    let sphere = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let sphere = sphere_volume(radius);
     let radii = draw_radii(
         0.5 * d,
         p.radius_dispersion,

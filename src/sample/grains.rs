@@ -27,6 +27,7 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::gev::Gev;
 use super::polyhedron::{OVERLAP_TOLERANCE, Polyhedron};
+use super::sphere_volume;
 use crate::params::GrainParams;
 use crate::{Error, Result};
 
@@ -60,6 +61,20 @@ pub fn random_rotation(rng: &mut Xoshiro256PlusPlus) -> DQuat {
     let q = DQuat::from_xyzw(v.x, v.y, v.z, w);
     let l = q.length();
     if l > 1e-12 { q / l } else { DQuat::IDENTITY }
+}
+
+/// A uniformly random point of the unit ball (rejection from the cube).
+fn random_in_ball(rng: &mut Xoshiro256PlusPlus) -> DVec3 {
+    loop {
+        let p = DVec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if p.length_squared() <= 1.0 {
+            return p;
+        }
+    }
 }
 
 fn random_unit(rng: &mut Xoshiro256PlusPlus) -> DVec3 {
@@ -171,7 +186,7 @@ pub fn pack_grains(
     let shapes: Vec<usize> = (0..count)
         .map(|_| rng.random_range(0..g.pool_size))
         .collect();
-    let sphere = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let sphere = sphere_volume(radius);
     let unit_volume: f64 = sizes
         .iter()
         .zip(&shapes)
@@ -189,16 +204,7 @@ pub fn pack_grains(
     for &k in &order {
         let mut placed = None;
         for _ in 0..ATTEMPTS {
-            let centre = loop {
-                let p = DVec3::new(
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                );
-                if p.length_squared() <= 1.0 {
-                    break p * radius;
-                }
-            };
+            let centre = random_in_ball(rng) * radius;
             let rot = random_rotation(rng);
             let Some(cand) = Grain::new(&pool, shapes[k], sizes[k], rot, centre) else {
                 continue;
@@ -324,18 +330,8 @@ pub fn grain_volume_fraction(
         .map(|g| (g.centroid(), g.bounding_radius()))
         .collect();
     let mut hit = 0usize;
-    let mut n = 0usize;
-    while n < samples {
-        let p = DVec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        if p.length_squared() > 1.0 {
-            continue;
-        }
-        let p = p * radius;
-        n += 1;
+    for _ in 0..samples {
+        let p = random_in_ball(rng) * radius;
         if grains
             .iter()
             .zip(&reach)

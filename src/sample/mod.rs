@@ -155,6 +155,11 @@ impl Sample {
     }
 }
 
+/// Volume (m^3) of a sphere of radius `r` (m).
+pub fn sphere_volume(r: f64) -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+}
+
 /// Mass (kg) of a sphere of radius `r` (m) and density `rho` (kg/m^3).
 pub fn sphere_mass(r: f64, rho: f64) -> f64 {
     rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r

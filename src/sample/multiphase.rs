@@ -31,6 +31,7 @@ use super::crystalline::hcp_sites;
 use super::gev::Gev;
 use super::grains::{GrainPacking, grain_volume_fraction, pack_grains, random_rotation};
 use super::packing::{Schedule, pack};
+use super::sphere_volume;
 use super::stats::SampleStats;
 use super::voronoi::voronoi_pairs;
 use super::{BondLabel, Phase, Sample, SampleBond};
@@ -114,9 +115,9 @@ pub fn multiphase_sphere(
     let n_crystal = position.len();
 
     // Interstitial particles by random sequential insertion at the starting radius scale.
-    let sphere = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let sphere = sphere_volume(radius);
     let grain_fraction = grain_volume_fraction(&packing.grains, radius, VOLUME_SAMPLES, &mut rng);
-    let v_particle = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let v_particle = sphere_volume(r);
     let fill = target_fraction(params.packing.packing_fraction, radius, d);
     let wanted = (fill * (1.0 - grain_fraction) * sphere / v_particle).round() as usize;
     let sites = insert_randomly(

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use super::sphere_volume;
 use super::{BondLabel, Phase, Sample};
 use crate::{Error, Result};
 
@@ -70,12 +71,8 @@ impl SampleStats {
         for p in &sample.phase {
             *phases.entry(p.as_str().to_string()).or_default() += 1;
         }
-        let volume: f64 = sample
-            .radius
-            .iter()
-            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
-            .sum();
-        let sphere = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+        let volume: f64 = sample.radius.iter().copied().map(sphere_volume).sum();
+        let sphere = sphere_volume(radius);
         let mean_d = 2.0 * sample.radius.iter().sum::<f64>() / n.max(1) as f64;
         let nb = sample.bonds.len();
         let mean_len = length / nb.max(1) as f64;
