@@ -125,6 +125,7 @@ pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
             y_j: g.y_j.into(),
         },
         l0,
+        1.0 / l0,
         k.axial,
         k.bending,
         k.torsion,
@@ -135,7 +136,7 @@ pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
         torque_j: t.torque_j.into(),
         energy: t.energy,
         strain: t.strain,
-        bend_sin: t.bend_sin,
+        bend_sin: t.bend_sin2.map(f64::sqrt),
         bend_cos: t.bend_cos,
     }
 }
@@ -172,25 +173,28 @@ pub struct BeamTerms<T> {
     pub length: T,
     /// Chord direction n.
     pub direction: V3<T>,
-    /// sin theta at i and j.
-    pub bend_sin: [T; 2],
+    /// sin^2 theta = |n x e|^2 at i and j.
+    pub bend_sin2: [T; 2],
     /// cos theta at i and j.
     pub bend_cos: [T; 2],
 }
 
-/// The beam law of the module doc, for one bond or for four in lanes: `axial` = E_b A,
-/// `bending` = k_b = 2 E_b I_b / L0, `torsion` = G_b J / L0.
+/// The beam law of the module doc, for one bond or for a pack of lanes: `axial` = E_b A,
+/// `bending` = k_b = 2 E_b I_b / L0, `torsion` = G_b J / L0; `inv_l0` = 1 / L0 (stored, so
+/// the step kernel does not divide).
 #[inline(always)]
 pub fn beam_law<T: Real>(
     g: &BeamFrames<T>,
     l0: T,
+    inv_l0: T,
     axial: T,
     bending: T,
     torsion: T,
 ) -> BeamTerms<T> {
     let len = g.chord.length();
-    let n = g.chord.scale(T::splat(1.0) / len);
-    let eps = (len - l0) / l0;
+    let inv_len = T::splat(1.0) / len;
+    let n = g.chord.scale(inv_len);
+    let eps = (len - l0) * inv_l0;
     let b_i = n.cross(g.e_i);
     let b_j = n.cross(g.e_j);
     let yy = g.y_i.cross(g.y_j);
@@ -203,7 +207,7 @@ pub fn beam_law<T: Real>(
     let q = g.e_i.cross(g_i) + g.e_j.cross(g_j) + yy.scale(h);
     let q_perp = q - n.scale(n.dot(q));
 
-    let force_j = -(n.scale(axial * eps) + q_perp.scale(T::splat(1.0) / len));
+    let force_j = -(n.scale(axial * eps) + q_perp.scale(inv_len));
     let yi_yj = g.y_i.dot(g.y_j);
     let torque_i =
         -(g.e_i.cross(g_i.cross(n)) + (g.y_j.scale(n.dot(g.y_i)) - n.scale(yi_yj)).scale(h));
@@ -211,8 +215,9 @@ pub fn beam_law<T: Real>(
         -(g.e_j.cross(g_j.cross(n)) + (n.scale(yi_yj) - g.y_i.scale(n.dot(g.y_j))).scale(h));
 
     let half = T::splat(0.5);
+    let (bi2, bj2) = (b_i.length_squared(), b_j.length_squared());
     let energy = half * axial * l0 * eps * eps
-        + bending * (b_i.length_squared() + b_i.dot(b_j) + b_j.length_squared())
+        + bending * (bi2 + b_i.dot(b_j) + bj2)
         + half * torsion * s * s;
     BeamTerms {
         force_j,
@@ -222,7 +227,7 @@ pub fn beam_law<T: Real>(
         strain: eps,
         length: len,
         direction: n,
-        bend_sin: [b_i.length(), b_j.length()],
+        bend_sin2: [bi2, bj2],
         bend_cos: [n.dot(g.e_i), n.dot(g.e_j)],
     }
 }

@@ -137,7 +137,7 @@ impl<'a> BondStage<'a> {
             .all(|(&i, &j)| (i as usize) < np && (j as usize) < np);
         assert!(ends_ok, "bond end out of range");
         assert!(
-            9 * np < i32::MAX as usize,
+            4 * np < i32::MAX as usize,
             "too many particles for 32-bit gathers"
         );
         const _: () =
@@ -145,30 +145,53 @@ impl<'a> BondStage<'a> {
         let mut k = 0;
         while k < n {
             let valid = (n - k).min(L::N);
-            let slots = L::lanes(|l| first + k + l.min(valid - 1));
-            self.group::<L>(slots, &mut out[k..k + valid], &mut res);
+            let group = &mut out[k..k + valid];
+            if valid == L::N {
+                self.group::<L, true>(first + k, group, &mut res);
+            } else {
+                self.group::<L, false>(first + k, group, &mut res);
+            }
             k += L::N;
         }
         res
     }
 
-    /// `L::N` slots into `out` (1 to `L::N` of them); lanes past `out.len()` repeat the last slot and
-    /// are discarded.
+    /// Slots `base..base + out.len()` into `out` (1 to `L::N` of them). A `FULL` group loads
+    /// its per-bond data with one vector load per quantity; a short one repeats its last slot
+    /// in the lanes past `out.len()`, whose results are discarded.
     #[inline(always)]
-    fn group<L: Lanes>(&self, s: L::Arr<usize>, out: &mut [PairForce], res: &mut ChunkResult) {
+    fn group<L: Lanes, const FULL: bool>(
+        &self,
+        base: usize,
+        out: &mut [PairForce],
+        res: &mut ChunkResult,
+    ) {
         let valid = out.len();
         let b = self.bonds;
+        let s: L::Arr<usize> = L::lanes(|l| base + l.min(valid - 1));
+        // SAFETY (loads): `chunk` asserted base + out.len() <= b.len() and every array's
+        // length; a FULL group has all L::N slots in range.
+        let load = |v: &[f64]| -> L {
+            if FULL {
+                unsafe { L::load(v, base) }
+            } else {
+                L::from_array(L::lanes(|l| at(v, s[l])))
+            }
+        };
         let ii = L::lanes(|l| at(&b.i, s[l]) as usize);
         let jj = L::lanes(|l| at(&b.j, s[l]) as usize);
-        let axis: V3<L> = V3::pack(L::lanes(|l| at(&b.axis, s[l])));
-        let normal: V3<L> = V3::pack(L::lanes(|l| at(&b.normal, s[l])));
+        let axis = V3::new(load(&b.axis.x), load(&b.axis.y), load(&b.axis.z));
+        let normal = V3::new(load(&b.normal.x), load(&b.normal.y), load(&b.normal.z));
+        // Each end's record offsets, once for all its gathers.
+        let (i1, i3, i4) = (L::index(&ii, 1), L::index(&ii, 3), L::index(&ii, 4));
+        let (j1, j3, j4) = (L::index(&jj, 1), L::index(&jj, 3), L::index(&jj, 4));
         // SAFETY (all gathers): `chunk` asserted every bond end below the particle count and
         // the flattened arrays' lengths below i32::MAX.
         let q_flat = flat4(self.q);
-        let (ei, yi) = rotate_pair(unsafe { quat::<L>(q_flat, &ii) }, axis, normal);
-        let (ej, yj) = rotate_pair(unsafe { quat::<L>(q_flat, &jj) }, axis, normal);
-        let xi: V3<L> = unsafe { vec3(flat3(self.x), &ii) };
-        let xj: V3<L> = unsafe { vec3(flat3(self.x), &jj) };
+        let (ei, yi) = rotate_pair(unsafe { quat::<L>(q_flat, i4) }, axis, normal);
+        let (ej, yj) = rotate_pair(unsafe { quat::<L>(q_flat, j4) }, axis, normal);
+        let xi: V3<L> = unsafe { vec3(flat3(self.x), i3) };
+        let xj: V3<L> = unsafe { vec3(flat3(self.x), j3) };
         let frames = BeamFrames {
             chord: xj - xi,
             e_i: ei,
@@ -178,25 +201,26 @@ impl<'a> BondStage<'a> {
         };
         let beam = beam_law(
             &frames,
-            L::from_array(L::lanes(|l| at(&b.rest_length, s[l]))),
-            L::from_array(L::lanes(|l| at(&b.stiffness, s[l]).axial)),
-            L::from_array(L::lanes(|l| at(&b.stiffness, s[l]).bending)),
-            L::from_array(L::lanes(|l| at(&b.stiffness, s[l]).torsion)),
+            load(&b.rest_length),
+            load(&b.inv_rest_length),
+            load(&b.axial),
+            load(&b.bending),
+            load(&b.torsion),
         );
 
         // Breaking: the rule's cheap upper bound (tan theta >= theta) in lanes; the exact rule,
-        // with its atan2, only for lanes the bound does not rule out.
+        // with its atan2, only for lanes the bound does not clear. (A division-free form of
+        // the bound, sin^2 < m^2 cos^2, measured 25% slower over the whole kernel.)
         let zero = L::splat(0.0);
         let strain = if self.tension_only {
             beam.strain.max(zero)
         } else {
             beam.strain
         };
-        let a = strain / L::from_array(L::lanes(|l| at(&b.strain_threshold, s[l])));
-        let theta_th = L::from_array(L::lanes(|l| at(&b.bending_threshold, s[l])));
-        let tan = tan_bound(beam.bend_sin[0], beam.bend_cos[0])
-            .max(tan_bound(beam.bend_sin[1], beam.bend_cos[1]));
-        let bound = (a * a + tan / theta_th).to_array();
+        let a = strain / load(&b.strain_threshold);
+        let tan = tan_bound(beam.bend_sin2[0].sqrt(), beam.bend_cos[0])
+            .max(tan_bound(beam.bend_sin2[1].sqrt(), beam.bend_cos[1]));
+        let bound = (a * a + tan / load(&b.bending_threshold)).to_array();
         let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
         let mut beam_on = L::lanes(|_| 0.0);
         for l in 0..valid {
@@ -226,8 +250,8 @@ impl<'a> BondStage<'a> {
         }
 
         // Contact of the slot's pair, evaluated at zero overlap where there is none and masked.
-        let ri = L::from_array(L::lanes(|l| at(self.radius, ii[l])));
-        let rj = L::from_array(L::lanes(|l| at(self.radius, jj[l])));
+        let ri = unsafe { L::gather_at(self.radius, i1, 0) };
+        let rj = unsafe { L::gather_at(self.radius, j1, 0) };
         let overlap = ri + rj - beam.length;
         let allowed = L::from_array(L::lanes(|l| {
             if l < valid && (self.bonded_contacts || was_broken[l]) {
@@ -237,41 +261,50 @@ impl<'a> BondStage<'a> {
             }
         }));
         let active = overlap.select_gt(zero, allowed, zero);
-        let xi_ = overlap.max(zero);
-        let n = beam.direction;
-        let half = L::splat(0.5);
-        let arm_i = ri - half * xi_;
-        let arm_j = rj - half * xi_;
-        let (vi, vj): (V3<L>, V3<L>) =
-            unsafe { (vec3(flat3(self.v), &ii), vec3(flat3(self.v), &jj)) };
-        let (wi, wj): (V3<L>, V3<L>) =
-            unsafe { (vec3(flat3(self.w), &ii), vec3(flat3(self.w), &jj)) };
-        let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
-        let c = contact_law(
-            n,
-            xi_,
-            ri * rj / (ri + rj),
-            v_rel,
-            arm_i,
-            arm_j,
-            self.contact,
-        );
-
-        // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
         let on = L::from_array(beam_on);
-        let force = masked_sum(beam.force_j, on, c.force_j, active);
-        let t_i = masked_sum(beam.torque_i, on, c.torque_i, active);
-        let t_j = masked_sum(beam.torque_j, on, c.torque_j, active);
-        let (energy, power, act) = (
-            (c.energy * active).to_array(),
-            (c.dissipation * active).to_array(),
-            active.to_array(),
-        );
-        for l in 0..valid {
-            res.contact_energy += energy[l];
-            res.dissipation += power[l];
-            res.contacts += (act[l] > 0.5) as usize;
-        }
+        let (force, t_i, t_j) = if active.any_positive() {
+            let xi_ = overlap.select_gt(zero, overlap, zero) * active;
+            let n = beam.direction;
+            let half = L::splat(0.5);
+            let arm_i = ri - half * xi_;
+            let arm_j = rj - half * xi_;
+            let (vi, vj): (V3<L>, V3<L>) =
+                unsafe { (vec3(flat3(self.v), i3), vec3(flat3(self.v), j3)) };
+            let (wi, wj): (V3<L>, V3<L>) =
+                unsafe { (vec3(flat3(self.w), i3), vec3(flat3(self.w), j3)) };
+            let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
+            let c = contact_law(
+                n,
+                xi_,
+                ri * rj / (ri + rj),
+                v_rel,
+                arm_i,
+                arm_j,
+                self.contact,
+            );
+            let (energy, power, act) = (
+                (c.energy * active).to_array(),
+                (c.dissipation * active).to_array(),
+                active.to_array(),
+            );
+            for l in 0..valid {
+                res.contact_energy += energy[l];
+                res.dissipation += power[l];
+                res.contacts += (act[l] > 0.5) as usize;
+            }
+            // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
+            (
+                masked_sum(beam.force_j, on, c.force_j, active),
+                masked_sum(beam.torque_i, on, c.torque_i, active),
+                masked_sum(beam.torque_j, on, c.torque_j, active),
+            )
+        } else {
+            (
+                beam.force_j.scale(on).unpack(),
+                beam.torque_i.scale(on).unpack(),
+                beam.torque_j.scale(on).unpack(),
+            )
+        };
         for (l, slot) in out.iter_mut().enumerate() {
             *slot = PairForce {
                 force_j: force[l],
@@ -292,7 +325,7 @@ fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
         torque_j: v(t.torque_j),
         energy: x(t.energy),
         strain: x(t.strain),
-        bend_sin: [x(t.bend_sin[0]), x(t.bend_sin[1])],
+        bend_sin: [x(t.bend_sin2[0]).sqrt(), x(t.bend_sin2[1]).sqrt()],
         bend_cos: [x(t.bend_cos[0]), x(t.bend_cos[1])],
     }
 }
@@ -317,37 +350,37 @@ fn flat4(q: &[DQuat]) -> &[f64] {
     unsafe { std::slice::from_raw_parts(q.as_ptr().cast::<f64>(), 4 * q.len()) }
 }
 
-/// Each lane's particle vector `flat[3p..3p+3]`.
+/// Each lane's particle vector `flat[idx..idx+3]` (`idx` from [`Lanes::index`] with stride 3).
 ///
 /// # Safety
-/// As [`Lanes::gather`] with stride 3.
+/// As [`Lanes::gather_at`].
 #[inline(always)]
-unsafe fn vec3<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> V3<L> {
+unsafe fn vec3<L: Lanes>(flat: &[f64], idx: L::Index) -> V3<L> {
     // SAFETY: forwarded to the caller.
     unsafe {
         V3::new(
-            L::gather(flat, p, 3, 0),
-            L::gather(flat, p, 3, 1),
-            L::gather(flat, p, 3, 2),
+            L::gather_at(flat, idx, 0),
+            L::gather_at(flat, idx, 1),
+            L::gather_at(flat, idx, 2),
         )
     }
 }
 
-/// Each lane's orientation as (vector part, scalar part).
+/// Each lane's orientation as (vector part, scalar part) (`idx` with stride 4).
 ///
 /// # Safety
-/// As [`Lanes::gather`] with stride 4.
+/// As [`Lanes::gather_at`].
 #[inline(always)]
-unsafe fn quat<L: Lanes>(flat: &[f64], p: &L::Arr<usize>) -> (V3<L>, L) {
+unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
     // SAFETY: forwarded to the caller.
     unsafe {
         (
             V3::new(
-                L::gather(flat, p, 4, 0),
-                L::gather(flat, p, 4, 1),
-                L::gather(flat, p, 4, 2),
+                L::gather_at(flat, idx, 0),
+                L::gather_at(flat, idx, 1),
+                L::gather_at(flat, idx, 2),
             ),
-            L::gather(flat, p, 4, 3),
+            L::gather_at(flat, idx, 3),
         )
     }
 }
@@ -449,7 +482,7 @@ mod tests {
             for (k, got) in fast.iter().enumerate() {
                 let (i, j) = (b.i[k] as usize, b.j[k] as usize);
                 let g = b.geometry(k, &p.x, &p.q);
-                let beam = crate::dem::beam::beam_bond(&g, b.rest_length[k], &b.stiffness[k]);
+                let beam = crate::dem::beam::beam_bond(&g, b.rest_length[k], &b.stiffness(k));
                 let broke_now = rf.broke.iter().any(|&(s, _)| s as usize == k);
                 let mut want = PairForce::default();
                 if !b.broken[k] && !broke_now {

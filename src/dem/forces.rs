@@ -58,7 +58,7 @@ impl Simulation {
             .filter(|&k| !b.broken[k])
             .map(|k| {
                 let g = b.geometry(k, x, q);
-                let r = beam_bond(&g, b.rest_length[k], &b.stiffness[k]);
+                let r = beam_bond(&g, b.rest_length[k], &b.stiffness(k));
                 let length = g.chord.length();
                 let n = g.chord / length;
                 BondForce {
@@ -67,7 +67,7 @@ impl Simulation {
                     id: b.id[k],
                     label: b.label[k],
                     force_j: r.force_j,
-                    axial_force: b.stiffness[k].axial * r.strain,
+                    axial_force: b.axial[k] * r.strain,
                     direction: n,
                     length,
                 }

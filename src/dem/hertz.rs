@@ -159,14 +159,22 @@ pub fn contact_law<T: Real>(
     let sqrt_r_xi = (r_eff * xi).sqrt();
     let elastic = T::splat(c.hertz) * sqrt_r_xi * xi;
     let v_n = v_rel.dot(n);
-    let normal = (elastic - T::splat(c.gamma_n) * v_n).max(zero);
+    // No overlap (a masked lane of a kernel), no force: damping alone must not pull.
+    let normal = xi.select_gt(zero, (elastic - T::splat(c.gamma_n) * v_n).max(zero), zero);
     let damping_n = normal - elastic;
 
+    // Tangential: viscous, -gamma_t v_t, unless Coulomb caps it at mu N, where
+    // (gamma_t |v_t|)^2 > (mu N)^2; only then are |v_t| and a division needed.
     let v_t = v_rel - n.scale(v_n);
-    let speed_t = v_t.length();
-    let mag = (T::splat(c.gamma_t) * speed_t).min(T::splat(c.friction) * normal);
-    let inv_speed = speed_t.select_gt(zero, T::splat(1.0) / speed_t, zero);
-    let f_t = v_t.scale(-(mag * inv_speed));
+    let speed2 = v_t.length_squared();
+    let gamma_t = T::splat(c.gamma_t);
+    let cap = T::splat(c.friction) * normal;
+    let excess = normal.select_gt(zero, gamma_t * gamma_t * speed2 - cap * cap, zero);
+    let mut coef = normal.select_gt(zero, gamma_t, zero);
+    if excess.any_positive() {
+        coef = excess.select_gt(zero, cap / speed2.sqrt(), coef);
+    }
+    let f_t = v_t.scale(-coef);
     let force_j = n.scale(normal) + f_t;
     ContactTerms {
         force_j,

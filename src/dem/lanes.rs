@@ -31,6 +31,8 @@ pub trait Real:
     fn max(self, o: Self) -> Self;
     /// Lane-wise `if self > rhs { a } else { b }`.
     fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self;
+    /// True when some lane is above zero (lets a law skip work no lane needs).
+    fn any_positive(self) -> bool;
 }
 
 impl Real for f64 {
@@ -53,6 +55,10 @@ impl Real for f64 {
     #[inline(always)]
     fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self {
         if self > rhs { a } else { b }
+    }
+    #[inline(always)]
+    fn any_positive(self) -> bool {
+        self > 0.0
     }
 }
 
@@ -144,6 +150,10 @@ impl Real for F4 {
             if self.0[3] > rhs.0[3] { a.0[3] } else { b.0[3] },
         ])
     }
+    #[inline(always)]
+    fn any_positive(self) -> bool {
+        self.0.iter().any(|&x| x > 0.0)
+    }
 }
 
 /// A pack of lanes: [`F4`] everywhere, `F4Avx` and `F8Avx512` in code compiled for AVX.
@@ -159,23 +169,43 @@ pub trait Lanes: Real {
     /// Unpacks one value per lane.
     fn to_array(self) -> Self::Arr<f64>;
 
-    /// `flat[stride * p[l] + offset]` in lane `l`: one component of an array of structs of
-    /// `stride` f64 each (vectors: 3, quaternions: 4).
+    /// Premultiplied particle indices for [`Self::gather_at`].
+    type Index: Copy;
+
+    /// `v[first..first + N]` as a pack.
     ///
     /// # Safety
-    /// Every `stride * p[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
+    /// `first + N <= v.len()`.
     #[inline(always)]
-    unsafe fn gather(flat: &[f64], p: &Self::Arr<usize>, stride: usize, offset: usize) -> Self {
-        // SAFETY: the caller guarantees the indices are in bounds.
-        Self::from_array(Self::lanes(|l| unsafe {
-            *flat.get_unchecked(stride * p[l] + offset)
-        }))
+    unsafe fn load(v: &[f64], first: usize) -> Self {
+        // SAFETY: the caller guarantees the range is in bounds.
+        Self::from_array(Self::lanes(|l| unsafe { *v.get_unchecked(first + l) }))
     }
+
+    /// The offsets `stride * p[l]` of each lane's record in an array of structs of `stride`
+    /// f64 (vectors: 3, quaternions: 4, scalars: 1), computed once for several gathers.
+    fn index(p: &Self::Arr<usize>, stride: usize) -> Self::Index;
+
+    /// `flat[idx[l] + offset]` in lane `l`: one component of each lane's record.
+    ///
+    /// # Safety
+    /// Every `idx[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
+    unsafe fn gather_at(flat: &[f64], idx: Self::Index, offset: usize) -> Self;
 }
 
 impl Lanes for F4 {
     const N: usize = 4;
     type Arr<T: Copy> = [T; 4];
+    type Index = [usize; 4];
+    #[inline(always)]
+    fn index(p: &[usize; 4], stride: usize) -> [usize; 4] {
+        lanes(|l| stride * p[l])
+    }
+    #[inline(always)]
+    unsafe fn gather_at(flat: &[f64], idx: [usize; 4], offset: usize) -> Self {
+        // SAFETY: the caller guarantees the indices are in bounds.
+        F4(lanes(|l| unsafe { *flat.get_unchecked(idx[l] + offset) }))
+    }
     #[inline(always)]
     fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> [T; 4] {
         lanes(f)
@@ -397,11 +427,36 @@ mod avx {
                 _mm256_blendv_pd(b.0, a.0, m)
             })
         }
+        #[inline(always)]
+        fn any_positive(self) -> bool {
+            // SAFETY: as above.
+            unsafe {
+                let m = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, _mm256_setzero_pd());
+                _mm256_movemask_pd(m) != 0
+            }
+        }
     }
 
     impl Lanes for F4Avx {
         const N: usize = 4;
         type Arr<T: Copy> = [T; 4];
+        type Index = [usize; 4];
+        #[inline(always)]
+        fn index(p: &[usize; 4], stride: usize) -> [usize; 4] {
+            super::lanes(|l| stride * p[l])
+        }
+        #[inline(always)]
+        unsafe fn gather_at(flat: &[f64], idx: [usize; 4], offset: usize) -> Self {
+            // SAFETY: the caller guarantees the indices are in bounds.
+            Self::from_array(super::lanes(|l| unsafe {
+                *flat.get_unchecked(idx[l] + offset)
+            }))
+        }
+        #[inline(always)]
+        unsafe fn load(v: &[f64], first: usize) -> Self {
+            // SAFETY: AVX as above; the caller guarantees first + 4 <= v.len().
+            F4Avx(unsafe { _mm256_loadu_pd(v.as_ptr().add(first)) })
+        }
         #[inline(always)]
         fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> [T; 4] {
             super::lanes(f)
@@ -492,11 +547,17 @@ mod avx {
                 _mm512_mask_blend_pd(m, b.0, a.0)
             })
         }
+        #[inline(always)]
+        fn any_positive(self) -> bool {
+            // SAFETY: as above.
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd()) != 0 }
+        }
     }
 
     impl Lanes for F8Avx512 {
         const N: usize = 8;
         type Arr<T: Copy> = [T; 8];
+        type Index = __m256i;
         #[inline(always)]
         fn lanes<T: Copy>(f: impl Fn(usize) -> T) -> [T; 8] {
             [f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7)]
@@ -514,13 +575,21 @@ mod avx {
             a
         }
         #[inline(always)]
-        unsafe fn gather(flat: &[f64], p: &[usize; 8], stride: usize, offset: usize) -> Self {
-            let idx: [i32; 8] = Self::lanes(|l| (stride * p[l] + offset) as i32);
-            // SAFETY: AVX-512 F as above; the caller guarantees every index is in bounds.
-            F8Avx512(unsafe {
-                let vindex = _mm256_loadu_si256(idx.as_ptr().cast());
-                _mm512_i32gather_pd::<8>(vindex, flat.as_ptr())
-            })
+        fn index(p: &[usize; 8], stride: usize) -> __m256i {
+            let idx: [i32; 8] = Self::lanes(|l| (stride * p[l]) as i32);
+            // SAFETY: AVX as above; unaligned load of eight i32.
+            unsafe { _mm256_loadu_si256(idx.as_ptr().cast()) }
+        }
+        #[inline(always)]
+        unsafe fn gather_at(flat: &[f64], idx: __m256i, offset: usize) -> Self {
+            // SAFETY: AVX-512 F as above; the caller guarantees every idx + offset is in
+            // bounds, so the base pointer `offset` elements in is too.
+            F8Avx512(unsafe { _mm512_i32gather_pd::<8>(idx, flat.as_ptr().add(offset)) })
+        }
+        #[inline(always)]
+        unsafe fn load(v: &[f64], first: usize) -> Self {
+            // SAFETY: AVX-512 F as above; the caller guarantees first + 8 <= v.len().
+            F8Avx512(unsafe { _mm512_loadu_pd(v.as_ptr().add(first)) })
         }
     }
 }

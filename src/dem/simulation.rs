@@ -474,7 +474,7 @@ impl Simulation {
                 (c * CHUNK..((c + 1) * CHUNK).min(b.len()))
                     .filter(|&k| !b.broken[k])
                     .map(|k| {
-                        beam_bond(&b.geometry(k, x, q), b.rest_length[k], &b.stiffness[k]).energy
+                        beam_bond(&b.geometry(k, x, q), b.rest_length[k], &b.stiffness(k)).energy
                     })
                     .sum::<f64>()
             })

@@ -33,7 +33,7 @@ pub fn bond_critical_step(p: &Particles, b: &Bonds) -> Option<f64> {
         }
         let (i, j) = (b.i[k] as usize, b.j[k] as usize);
         let l = b.rest_length[k];
-        let s = &b.stiffness[k];
+        let s = b.stiffness(k);
         // E I from k_b = 2 E I / L; axial spring E A / L; torsion G J / L.
         let ei = s.bending * l / 2.0;
         let axial = s.axial / l;

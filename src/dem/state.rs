@@ -74,6 +74,8 @@ impl Particles {
 ///
 /// Each bond stores its reference frame (x axis `axis`, y axis `normal`) once: all particles
 /// start at the identity orientation, so the frame is the same in both ends' body frames.
+/// Every per-bond quantity the step kernel reads is its own `f64` array (vectors by
+/// component), so a group of consecutive slots loads with one vector load per quantity.
 #[derive(Debug, Clone, Default)]
 pub struct Bonds {
     /// First particle (i < j).
@@ -84,12 +86,18 @@ pub struct Bonds {
     pub id: Vec<u32>,
     /// Rest length L0, m.
     pub rest_length: Vec<f64>,
-    /// Stiffness coefficients.
-    pub stiffness: Vec<BeamStiffness>,
+    /// 1 / L0, 1/m.
+    pub inv_rest_length: Vec<f64>,
+    /// Axial rigidity E_b A, N ([`BeamStiffness::axial`]).
+    pub axial: Vec<f64>,
+    /// Bending coefficient 2 E_b I_b / L0, N m ([`BeamStiffness::bending`]).
+    pub bending: Vec<f64>,
+    /// Torsional coefficient G_b J / L0, N m ([`BeamStiffness::torsion`]).
+    pub torsion: Vec<f64>,
     /// Bond x axis in the body frames, unit.
-    pub axis: Vec<DVec3>,
+    pub axis: Soa3,
     /// Bond y axis in the body frames, unit.
-    pub normal: Vec<DVec3>,
+    pub normal: Soa3,
     /// Strain threshold eps_th.
     pub strain_threshold: Vec<f64>,
     /// Bending threshold theta_th, rad.
@@ -98,6 +106,52 @@ pub struct Bonds {
     pub label: Vec<BondLabel>,
     /// Broken flag, set during a step; broken slots are compacted out between steps.
     pub broken: Vec<bool>,
+}
+
+/// Vectors stored by component.
+#[derive(Debug, Clone, Default)]
+pub struct Soa3 {
+    /// x components.
+    pub x: Vec<f64>,
+    /// y components.
+    pub y: Vec<f64>,
+    /// z components.
+    pub z: Vec<f64>,
+}
+
+impl Soa3 {
+    /// Vector `k`.
+    #[inline]
+    pub fn get(&self, k: usize) -> DVec3 {
+        DVec3::new(self.x[k], self.y[k], self.z[k])
+    }
+
+    /// Number of vectors.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// True when the three components have the same length `n`.
+    fn has_len(&self, n: usize) -> bool {
+        self.x.len() == n && self.y.len() == n && self.z.len() == n
+    }
+
+    fn push(&mut self, v: DVec3) {
+        self.x.push(v.x);
+        self.y.push(v.y);
+        self.z.push(v.z);
+    }
+
+    fn retain(&mut self, keep: &[bool]) {
+        retain(&mut self.x, keep);
+        retain(&mut self.y, keep);
+        retain(&mut self.z, keep);
+    }
 }
 
 impl Bonds {
@@ -118,9 +172,10 @@ impl Bonds {
             self.j.len(),
             self.id.len(),
             self.rest_length.len(),
-            self.stiffness.len(),
-            self.axis.len(),
-            self.normal.len(),
+            self.inv_rest_length.len(),
+            self.axial.len(),
+            self.bending.len(),
+            self.torsion.len(),
             self.strain_threshold.len(),
             self.bending_threshold.len(),
             self.label.len(),
@@ -128,6 +183,18 @@ impl Bonds {
         ]
         .iter()
         .all(|&m| m == n)
+            && self.axis.has_len(n)
+            && self.normal.has_len(n)
+    }
+
+    /// Stiffness coefficients of slot `k`.
+    #[inline]
+    pub fn stiffness(&self, k: usize) -> BeamStiffness {
+        BeamStiffness {
+            axial: self.axial[k],
+            bending: self.bending[k],
+            torsion: self.torsion[k],
+        }
     }
 
     /// Appends a bond at the current positions: its frame is the current chord direction.
@@ -148,7 +215,10 @@ impl Bonds {
         self.j.push(j);
         self.id.push(id);
         self.rest_length.push(rest_length);
-        self.stiffness.push(stiffness);
+        self.inv_rest_length.push(1.0 / rest_length);
+        self.axial.push(stiffness.axial);
+        self.bending.push(stiffness.bending);
+        self.torsion.push(stiffness.torsion);
         self.axis.push(axis);
         self.normal.push(axis.any_orthonormal_vector());
         self.strain_threshold.push(thresholds.0);
@@ -165,10 +235,10 @@ impl Bonds {
             |q: DQuat, v: DVec3| -> DVec3 { rotate(V3::new(q.x, q.y, q.z), q.w, v.into()).into() };
         BeamGeometry {
             chord: x[j] - x[i],
-            e_i: turn(q[i], self.axis[b]),
-            y_i: turn(q[i], self.normal[b]),
-            e_j: turn(q[j], self.axis[b]),
-            y_j: turn(q[j], self.normal[b]),
+            e_i: turn(q[i], self.axis.get(b)),
+            y_i: turn(q[i], self.normal.get(b)),
+            e_j: turn(q[j], self.axis.get(b)),
+            y_j: turn(q[j], self.normal.get(b)),
         }
     }
 
@@ -180,9 +250,12 @@ impl Bonds {
         retain(&mut self.j, &keep);
         retain(&mut self.id, &keep);
         retain(&mut self.rest_length, &keep);
-        retain(&mut self.stiffness, &keep);
-        retain(&mut self.axis, &keep);
-        retain(&mut self.normal, &keep);
+        retain(&mut self.inv_rest_length, &keep);
+        retain(&mut self.axial, &keep);
+        retain(&mut self.bending, &keep);
+        retain(&mut self.torsion, &keep);
+        self.axis.retain(&keep);
+        self.normal.retain(&keep);
         retain(&mut self.strain_threshold, &keep);
         retain(&mut self.bending_threshold, &keep);
         retain(&mut self.label, &keep);

@@ -1,0 +1,65 @@
+//! Times the bond kernel alone (stage 3 of the step) on a fixed, deformed state.
+//!
+//! `cargo run --release --example kernel_bench -- RADIUS_MM [REPS]`: builds the hcp sphere,
+//! perturbs positions, velocities, spins and orientations (about half the bonds compressed, so
+//! the bonded pairs' contacts are exercised as in an impact), and evaluates every bond slot
+//! REPS times on one thread. Prints the minimum and median ns per bond: the minimum is the
+//! figure least disturbed by other load on the machine, so compare builds by it.
+
+use std::time::Instant;
+
+use glam::{DQuat, DVec3};
+use shatter::dem::Simulation;
+use shatter::dem::bond_stage::BondStage;
+use shatter::dem::incidence::PairForce;
+use shatter::params::Params;
+use shatter::sample::crystalline::hcp_sphere;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let r: f64 = args.get(1).map_or(8.6, |s| s.parse().unwrap());
+    let reps: usize = args.get(2).map_or(40, |s| s.parse().unwrap());
+    let params = Params::default();
+    let s = hcp_sphere(r * 1e-3, params.elements.diameter_m, DQuat::IDENTITY).unwrap();
+    let mut sim = Simulation::new(&s, &params, 1).unwrap();
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut rnd = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let p = &mut sim.particles;
+    for a in 0..p.len() {
+        p.x[a] += 2e-6 * DVec3::new(rnd(), rnd(), rnd());
+        p.v[a] = DVec3::new(rnd(), rnd(), rnd());
+        p.w[a] = 1e3 * DVec3::new(rnd(), rnd(), rnd());
+        p.q[a] = DQuat::from_scaled_axis(2e-3 * DVec3::new(rnd(), rnd(), rnd()));
+    }
+    let (contact, _) = sim.contact_coefficients();
+    let stage = BondStage::new(&sim.particles, &sim.bonds, contact, &params, 1e-8);
+    let n = sim.bonds.len();
+    let mut out = vec![PairForce::default(); n];
+    let mut times = Vec::with_capacity(reps);
+    let mut broke = 0;
+    let mut contacts = 0;
+    for _ in 0..reps {
+        let t = Instant::now();
+        broke = 0;
+        contacts = 0;
+        for (c, chunk) in out.chunks_mut(2048).enumerate() {
+            let res = stage.run_chunk(c * 2048, chunk);
+            broke += res.broke.len();
+            contacts += res.contacts;
+        }
+        times.push(t.elapsed().as_secs_f64() * 1e9 / n as f64);
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "radius {r} mm, {} particles, {n} bonds ({contacts} in contact, {broke} would break): \
+         min {:.2} ns/bond, median {:.2} ns/bond over {reps} passes",
+        sim.particles.len(),
+        times[0],
+        times[reps / 2]
+    );
+}
