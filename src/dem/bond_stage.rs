@@ -142,17 +142,22 @@ impl<'a> BondStage<'a> {
         );
         const _: () =
             assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DQuat>() == 32);
+        let mut sums = LaneSums::default();
         let mut k = 0;
         while k < n {
             let valid = (n - k).min(L::N);
             let group = &mut out[k..k + valid];
+            // Slot k's contact energy and power go to sums slot k % 8 with any lane width.
+            let at_sum = k % LaneSums::WIDTH;
             if valid == L::N {
-                self.group::<L, true>(first + k, group, &mut res);
+                self.group::<L, true>(first + k, group, &mut res, &mut sums, at_sum);
             } else {
-                self.group::<L, false>(first + k, group, &mut res);
+                self.group::<L, false>(first + k, group, &mut res, &mut sums, at_sum);
             }
             k += L::N;
         }
+        res.contact_energy = sums.energy.iter().sum();
+        res.dissipation = sums.power.iter().sum();
         res
     }
 
@@ -165,8 +170,10 @@ impl<'a> BondStage<'a> {
         base: usize,
         out: &mut [PairForce],
         res: &mut ChunkResult,
+        sums: &mut LaneSums,
+        at_sum: usize,
     ) {
-        let valid = out.len();
+        let valid = if FULL { L::N } else { out.len() };
         let b = self.bonds;
         let s: L::Arr<usize> = L::lanes(|l| base + l.min(valid - 1));
         // SAFETY (loads): `chunk` asserted base + out.len() <= b.len() and every array's
@@ -288,8 +295,8 @@ impl<'a> BondStage<'a> {
                 active.to_array(),
             );
             for l in 0..valid {
-                res.contact_energy += energy[l];
-                res.dissipation += power[l];
+                sums.energy[at_sum + l] += energy[l];
+                sums.power[at_sum + l] += power[l];
                 res.contacts += (act[l] > 0.5) as usize;
             }
             // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
@@ -312,6 +319,20 @@ impl<'a> BondStage<'a> {
             };
         }
     }
+}
+
+/// Per-lane partial sums of a chunk's contact energy and power: slot k of the chunk adds to
+/// entry k % 8 whatever the lane width, and the entries are summed in order at the end, so
+/// the totals are the same bits on the four- and eight-lane paths, and no add waits for the
+/// previous lane's.
+#[derive(Default)]
+struct LaneSums {
+    energy: [f64; LaneSums::WIDTH],
+    power: [f64; LaneSums::WIDTH],
+}
+
+impl LaneSums {
+    const WIDTH: usize = 8;
 }
 
 /// Lane `l` of a lane-pack evaluation as a scalar response.
