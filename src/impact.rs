@@ -3,7 +3,8 @@
 //! The sample is turned about its centroid by the requested orientation, centred on the z axis
 //! and placed a small gap above the plate z = 0; every particle gets velocity -v z_hat with
 //! K = (1/2) M v^2. After the first plate contact the run ends once no bond has broken for
-//! `run.quiet_time_s` (the 2008 paper's 50 us rule), or at `run.max_time_s`.
+//! `run.quiet_time_s` (the 2008 paper's 50 us rule), or at `run.max_time_s`. With
+//! `run.quiet_break_fraction` f > 0, a quiet time may hold up to f N_bonds breaks.
 
 use glam::{DQuat, DVec3};
 
@@ -26,7 +27,8 @@ pub enum ImpactSpeed {
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EndReason {
-    /// No bond broke for the quiet time after first contact.
+    /// No bond broke for the quiet time after first contact (or no more than
+    /// `run.quiet_break_fraction` of the bonds).
     Quiet,
     /// The maximum simulated time was reached.
     MaxTime,
@@ -138,6 +140,10 @@ impl Impact {
     ) -> Result<ImpactOutcome> {
         let thermo_every = thermo_every.max(1);
         let quiet = self.sim.params.run.quiet_time_s;
+        let allowed = (self.sim.params.run.quiet_break_fraction * self.sim.n_bonds_initial as f64)
+            .floor() as usize;
+        // Breaks before this index are older than the quiet window.
+        let mut window = 0;
         let max_time = self.sim.params.run.max_time_s;
         let dt = self.sim.params.run.time_step_s;
         let initial = self.sim.thermo();
@@ -145,8 +151,15 @@ impl Impact {
         let mut last = initial;
         let end_reason = loop {
             if let Some(t0) = self.sim.first_contact {
-                let last = self.sim.last_break().map_or(t0, |b| b.max(t0));
-                if self.sim.time - last >= quiet - 0.5 * dt {
+                // Quiet: at least `quiet` since first contact, and at most `allowed` breaks
+                // less than `quiet` ago (none, by default: then this is "no break for
+                // `quiet`", t - max(first contact, last break) >= quiet).
+                let breaks = &self.sim.breaks;
+                let now = self.sim.time;
+                while window < breaks.len() && now - breaks[window].time >= quiet - 0.5 * dt {
+                    window += 1;
+                }
+                if now - t0 >= quiet - 0.5 * dt && breaks.len() - window <= allowed {
                     break EndReason::Quiet;
                 }
             }
@@ -301,5 +314,51 @@ mod tests {
             t0
         );
         assert_eq!(out.fragments.len(), 1);
+    }
+
+    #[test]
+    fn quiet_break_fraction_ends_at_the_first_step_the_trickle_allows() {
+        // A small ball shattered at 150 m/s: the default rule waits for a window with no break;
+        // with a fraction the run ends at the first step whose window holds at most f N breaks,
+        // on the same trajectory (so its breaks are the first ones of the default run).
+        let s = crate::sample::crystalline::hcp_sphere(1.5e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
+        let mut p = Params::default();
+        p.run.quiet_time_s = 10e-6;
+        let go = |p: &Params| {
+            let mut imp =
+                Impact::prepare(&s, p, ImpactSpeed::Velocity(150.0), DQuat::IDENTITY, 3).unwrap();
+            let out = imp.run(1000, |_, _| Ok(())).unwrap();
+            assert_eq!(out.end_reason, EndReason::Quiet);
+            let times: Vec<f64> = imp.sim.breaks.iter().map(|b| b.time).collect();
+            (
+                imp.sim.time,
+                imp.sim.first_contact.unwrap(),
+                times,
+                imp.sim.n_bonds_initial,
+            )
+        };
+        let (end0, _, all, n) = go(&p);
+        p.run.quiet_break_fraction = 0.05;
+        let allowed = (0.05 * n as f64).floor() as usize;
+        let (end, t0, some, _) = go(&p);
+        let dt = p.run.time_step_s;
+        let q = p.run.quiet_time_s - 0.5 * dt;
+        assert_eq!(some[..], all[..some.len()]);
+        // The default run: nothing broke in its last quiet time.
+        assert!(end0 - all.last().copied().unwrap_or(0.0) >= q);
+        // Breaks within the quiet time before t, and whether the rule holds at t.
+        let recent = |t: f64| some.iter().filter(|&&b| t - b < q).count();
+        let holds = |t: f64| t - t0 >= q && recent(t) <= allowed;
+        assert!(
+            holds(end),
+            "{} breaks in the window, {allowed} allowed",
+            recent(end)
+        );
+        assert!(!holds(end - dt), "the rule held a step earlier");
+        assert!(
+            recent(end) > 0 && end < end0,
+            "the fraction must end this run early: {end} vs {end0}, {} recent",
+            recent(end)
+        );
     }
 }

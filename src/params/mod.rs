@@ -129,6 +129,13 @@ pub struct RunParams {
     pub time_step_s: f64,
     /// The run ends once no bond has broken for this long after first contact, s. Default 50 us.
     pub quiet_time_s: f64,
+    /// Breaks that still count as quiet: the run also ends once the bonds broken within the
+    /// last `quiet_time_s` are at most this fraction of the sample's bonds. Default 0 (the
+    /// 2008 paper's rule: any break restarts the quiet time). A large, nearly undamped sample
+    /// keeps shedding single bonds long after it has fragmented; a small fraction (1e-4, 56
+    /// bonds per 50 us at the paper's size) ends such a run when that trickle is all that is
+    /// left (docs/model-notes.md).
+    pub quiet_break_fraction: f64,
     /// The run ends at this simulated time in any case, s. Default 1 ms.
     pub max_time_s: f64,
     /// Largest accepted fraction of the estimated critical time step, dimensionless. Default 0.5.
@@ -144,6 +151,7 @@ impl Default for RunParams {
         Self {
             time_step_s: 1.0e-8,
             quiet_time_s: 50.0e-6,
+            quiet_break_fraction: 0.0,
             max_time_s: 1.0e-3,
             stability_fraction: 0.5,
             neighbor_skin: 0.25,
@@ -216,6 +224,14 @@ impl Params {
         let r = &self.run;
         positive("run.time_step_s", r.time_step_s)?;
         non_negative("run.quiet_time_s", r.quiet_time_s)?;
+        let f = r.quiet_break_fraction;
+        if !(f.is_finite() && (0.0..1.0).contains(&f)) {
+            return Err(Error::param(
+                "run.quiet_break_fraction",
+                f,
+                "a fraction of the bonds in [0, 1)",
+            ));
+        }
         positive("run.max_time_s", r.max_time_s)?;
         in_range(
             "run.stability_fraction",
@@ -343,6 +359,14 @@ mod tests {
             ("[interaction]\ngamma_n = -1e-4", "interaction.gamma_n"),
             ("[run]\ntime_step_s = 0.0", "run.time_step_s"),
             ("[run]\nstability_fraction = 2.0", "run.stability_fraction"),
+            (
+                "[run]\nquiet_break_fraction = 1.0",
+                "run.quiet_break_fraction",
+            ),
+            (
+                "[run]\nquiet_break_fraction = -1e-4",
+                "run.quiet_break_fraction",
+            ),
         ] {
             let err = parse(text).unwrap_err().to_string();
             assert!(err.contains(key), "{text}: {err}");
