@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use glam::{DQuat, DVec3};
+use glam::DQuat;
 use shatter::dem::Simulation;
 use shatter::dem::bond_stage::BondStage;
 use shatter::dem::incidence::PairForce;
@@ -22,20 +22,7 @@ fn main() {
     let params = Params::default();
     let s = hcp_sphere(r * 1e-3, params.elements.diameter_m, DQuat::IDENTITY).unwrap();
     let mut sim = Simulation::new(&s, &params, 1).unwrap();
-    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-    let mut rnd = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let p = &mut sim.particles;
-    for a in 0..p.len() {
-        p.x[a] += 2e-6 * DVec3::new(rnd(), rnd(), rnd());
-        p.v[a] = DVec3::new(rnd(), rnd(), rnd());
-        p.w[a] = 1e3 * DVec3::new(rnd(), rnd(), rnd());
-        p.q[a] = DQuat::from_scaled_axis(2e-3 * DVec3::new(rnd(), rnd(), rnd()));
-    }
+    sim.particles.perturb(1e-6, 1e-3);
     let (contact, _) = sim.contact_coefficients();
     let stage = BondStage::new(&sim.particles, &sim.bonds, contact, &params, 1e-8);
     let n = sim.bonds.len();

@@ -444,20 +444,7 @@ mod tests {
     fn scene() -> (Simulation, ContactCoefficients) {
         let s = hcp_sphere(1.6e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
         let mut sim = Simulation::new(&s, &Params::default(), 9).unwrap();
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let p = &mut sim.particles;
-        for a in 0..p.len() {
-            p.x[a] += 2e-5 * DVec3::new(rnd(), rnd(), rnd());
-            p.v[a] = DVec3::new(rnd(), rnd(), rnd());
-            p.w[a] = 1e3 * DVec3::new(rnd(), rnd(), rnd());
-            p.q[a] = DQuat::from_scaled_axis(0.05 * DVec3::new(rnd(), rnd(), rnd()));
-        }
+        sim.particles.perturb(1e-5, 0.025);
         for k in (0..sim.bonds.len()).step_by(7) {
             sim.bonds.broken[k] = true;
         }

@@ -64,6 +64,27 @@ impl Particles {
         self.x.is_empty()
     }
 
+    /// A reproducible deformed, moving, spinning state for kernel tests and benchmarks:
+    /// centres shifted by up to `shift` (m) per component, velocities up to 0.5 m/s and spins
+    /// up to 500 rad/s per component, orientations turned by up to `turn` (rad) per axis, all
+    /// uniform from a fixed xorshift stream.
+    #[doc(hidden)]
+    pub fn perturb(&mut self, shift: f64, turn: f64) {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for a in 0..self.len() {
+            self.x[a] += 2.0 * shift * DVec3::new(rnd(), rnd(), rnd());
+            self.v[a] = DVec3::new(rnd(), rnd(), rnd());
+            self.w[a] = 1e3 * DVec3::new(rnd(), rnd(), rnd());
+            self.q[a] = DQuat::from_scaled_axis(2.0 * turn * DVec3::new(rnd(), rnd(), rnd()));
+        }
+    }
+
     /// Moment of inertia of particle `p`, kg m^2.
     pub fn inertia(&self, p: usize) -> f64 {
         1.0 / self.inv_inertia[p]
