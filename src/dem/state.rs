@@ -147,16 +147,6 @@ impl Soa3 {
         DVec3::new(self.x[k], self.y[k], self.z[k])
     }
 
-    /// Number of vectors.
-    pub fn len(&self) -> usize {
-        self.x.len()
-    }
-
-    /// True when there are none.
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
-    }
-
     /// True when the three components have the same length `n`.
     fn has_len(&self, n: usize) -> bool {
         self.x.len() == n && self.y.len() == n && self.z.len() == n
