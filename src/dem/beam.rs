@@ -98,19 +98,6 @@ impl BeamResponse {
         let tj = self.bend_sin[1].atan2(self.bend_cos[1]);
         ti.max(tj)
     }
-
-    /// An upper bound of [`Self::bending_angle`] without trigonometry: theta <= tan theta for
-    /// theta < pi/2 (infinite beyond).
-    pub fn bending_angle_bound(&self) -> f64 {
-        let tan = |k: usize| {
-            if self.bend_cos[k] > 0.0 {
-                self.bend_sin[k] / self.bend_cos[k]
-            } else {
-                f64::INFINITY
-            }
-        };
-        tan(0).max(tan(1))
-    }
 }
 
 /// Evaluates the beam law (forces, torques, energy and breaking measures) for one bond.
@@ -252,8 +239,8 @@ impl BreakMode {
 }
 
 /// The elliptic breaking rule: `Some(mode)` when (eps / eps_th)^2 + max(theta_i, theta_j) /
-/// theta_th >= 1, with the dominant term. The exact angles (atan2) are evaluated only when a
-/// cheap upper bound of the bending term does not already rule the break out.
+/// theta_th >= 1, with the dominant term, from the exact angles (atan2). The step kernel calls
+/// it only for the lanes [`surely_intact`] does not clear.
 #[inline]
 pub fn breaking_rule(
     r: &BeamResponse,
@@ -268,15 +255,49 @@ pub fn breaking_rule(
     };
     let a = eps / eps_th;
     let axial = a * a;
-    if axial + r.bending_angle_bound() / theta_th < 1.0 {
-        return None;
-    }
     let bending = r.bending_angle() / theta_th;
     (axial + bending >= 1.0).then_some(if axial >= bending {
         BreakMode::Axial
     } else {
         BreakMode::Bending
     })
+}
+
+/// K in the bound asin(s) <= s (1 + K s^2) on [0, 1]: (asin(s)/s - 1)/s^2 is a power series
+/// in s^2 with positive coefficients, so it is largest at s = 1, where it is pi/2 - 1 =
+/// 0.570796...; K is that rounded up.
+const ASIN_SLACK: f64 = 0.5708;
+
+/// Margin of [`surely_intact`], in units of the rule's left side: a bond is cleared only when
+/// the bound is below 1 - `RULE_MARGIN`, far above the rounding of either evaluation (~1e-15).
+const RULE_MARGIN: f64 = 1e-12;
+
+/// A conservative test of the breaking rule with multiplications only, for lanes: positive
+/// only where the bond is certainly intact, that is where
+/// `theta_b / theta_th + (eps / eps_th)^2 < 1 - RULE_MARGIN` for an upper bound theta_b of
+/// both bending angles; zero or negative (or NaN) where [`breaking_rule`] must decide.
+///
+/// With s^2 = |n x e|^2 and cos theta = n . e > 0 (theta < pi/2), theta = asin(s) <=
+/// s (1 + K s^2) ([`ASIN_SLACK`]), 0.2% above theta at theta = 3.5 degrees. Multiplying the
+/// rule by eps_th^2 theta_th and squaring both (positive) sides gives
+/// s^2 (1 + K s^2)^2 c^2 < m^2 with c = eps_th^2 and m = theta_th (c (1 - margin) - eps^2) > 0.
+#[inline(always)]
+pub fn surely_intact<T: Real>(
+    strain: T,
+    eps_th: T,
+    theta_th: T,
+    bend_sin2: [T; 2],
+    bend_cos: [T; 2],
+) -> T {
+    let zero = T::splat(0.0);
+    let c = eps_th * eps_th;
+    let m = theta_th * (c * T::splat(1.0 - RULE_MARGIN) - strain * strain);
+    let end = |s2: T, cos: T| {
+        let u = T::splat(1.0) + T::splat(ASIN_SLACK) * s2;
+        cos.select_gt(zero, s2 * u * u, T::splat(f64::INFINITY))
+    };
+    let worst = end(bend_sin2[0], bend_cos[0]).max(end(bend_sin2[1], bend_cos[1]));
+    m.select_gt(zero, m * m - worst * (c * c), T::splat(-1.0))
 }
 
 #[cfg(test)]
@@ -462,5 +483,39 @@ mod tests {
             breaking_rule(&at(0.0, 2.0), eps_th, theta_th, false),
             Some(BreakMode::Bending)
         );
+    }
+
+    /// The lane bound clears a bond only where the exact rule keeps it, on a grid through the
+    /// ellipse and past pi/2, and it is tight: it clears every bond 0.5% inside the ellipse.
+    #[test]
+    fn surely_intact_is_conservative_and_tight() {
+        let (eps_th, theta_th) = (0.02, 3.5f64.to_radians());
+        let mut cleared = 0;
+        for a in 0..=400 {
+            for t in 0..=400 {
+                let eps = eps_th * (a as f64 / 200.0 - 1.0) * 1.1;
+                let theta = theta_th * t as f64 / 400.0 * 1.1;
+                for (theta_i, theta_j) in [(theta, 0.0), (0.3 * theta, theta), (theta, 2.0)] {
+                    let (s, c) = (
+                        [theta_i.sin(), theta_j.sin()],
+                        [theta_i.cos(), theta_j.cos()],
+                    );
+                    let r = BeamResponse {
+                        strain: eps,
+                        bend_sin: s,
+                        bend_cos: c,
+                        ..Default::default()
+                    };
+                    let clear = surely_intact(eps, eps_th, theta_th, s.map(|s| s * s), c) > 0.0;
+                    if clear {
+                        cleared += 1;
+                        assert_eq!(breaking_rule(&r, eps_th, theta_th, false), None);
+                    }
+                    let lhs = (eps / eps_th).powi(2) + theta_i.max(theta_j) / theta_th;
+                    assert!(clear || lhs > 0.995, "eps {eps}, theta {theta_i} {theta_j}");
+                }
+            }
+        }
+        assert!(cleared > 50_000, "{cleared}");
     }
 }

@@ -10,7 +10,9 @@
 
 use glam::{DQuat, DVec3};
 
-use super::beam::{BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule};
+use super::beam::{
+    BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule, surely_intact,
+};
 use super::hertz::{ContactCoefficients, contact_law};
 use super::incidence::PairForce;
 use super::lanes::{F4, Lanes, V3, rotate};
@@ -215,26 +217,29 @@ impl<'a> BondStage<'a> {
             load(&b.torsion),
         );
 
-        // Breaking: the rule's cheap upper bound (tan theta >= theta) in lanes; the exact rule,
-        // with its atan2, only for lanes the bound does not clear. (A division-free form of
-        // the bound, sin^2 < m^2 cos^2, measured 25% slower over the whole kernel.)
+        // Breaking: a conservative bound of the rule in lanes, with multiplications only; the
+        // exact rule, with its atan2, only for lanes the bound does not clear.
         let zero = L::splat(0.0);
         let strain = if self.tension_only {
             beam.strain.max(zero)
         } else {
             beam.strain
         };
-        let a = strain / load(&b.strain_threshold);
-        let tan = tan_bound(beam.bend_sin2[0].sqrt(), beam.bend_cos[0])
-            .max(tan_bound(beam.bend_sin2[1].sqrt(), beam.bend_cos[1]));
-        let bound = (a * a + tan / load(&b.bending_threshold)).to_array();
+        let clear = surely_intact(
+            strain,
+            load(&b.strain_threshold),
+            load(&b.bending_threshold),
+            beam.bend_sin2,
+            beam.bend_cos,
+        )
+        .to_array();
         let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
         let mut beam_on = L::lanes(|_| 0.0);
         for l in 0..valid {
             if was_broken[l] {
                 continue;
             }
-            if bound[l] < 1.0 {
+            if clear[l] > 0.0 {
                 beam_on[l] = 1.0;
                 continue;
             }
@@ -404,13 +409,6 @@ unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
             L::gather_at(flat, idx, 3),
         )
     }
-}
-
-/// tan theta from (sin, cos) where theta < pi/2, infinite beyond: an upper bound of theta.
-#[inline(always)]
-fn tan_bound<L: Lanes>(sin: L, cos: L) -> L {
-    let zero = L::splat(0.0);
-    cos.select_gt(zero, sin / cos, L::splat(f64::INFINITY))
 }
 
 /// `a * ma + b * mb` per lane (masks 0 or 1), unpacked.
