@@ -187,25 +187,27 @@ pub fn beam_law<T: Real>(
     let yy = g.y_i.cross(g.y_j);
     let s = n.dot(yy);
 
+    // Fused operations only from here on: every term below vanishes at rest, exactly.
     let two = T::splat(2.0);
-    let g_i = (b_i.scale(two) + b_j).scale(bending);
-    let g_j = (b_i + b_j.scale(two)).scale(bending);
+    let g_i = b_i.mul_add(two, b_j).scale(bending);
+    let g_j = b_j.mul_add(two, b_i).scale(bending);
     let h = torsion * s;
-    let q = g.e_i.cross(g_i) + g.e_j.cross(g_j) + yy.scale(h);
-    let q_perp = q - n.scale(n.dot(q));
+    let q = yy.mul_add(h, g.e_i.cross_fused(g_i) + g.e_j.cross_fused(g_j));
+    let q_perp = n.mul_add(-n.dot(q), q);
 
-    let force_j = -(n.scale(axial * eps) + q_perp.scale(inv_len));
+    let force_j = -q_perp.mul_add(inv_len, n.scale(axial * eps));
     let yi_yj = g.y_i.dot(g.y_j);
-    let torque_i =
-        -(g.e_i.cross(g_i.cross(n)) + (g.y_j.scale(n.dot(g.y_i)) - n.scale(yi_yj)).scale(h));
-    let torque_j =
-        -(g.e_j.cross(g_j.cross(n)) + (n.scale(yi_yj) - g.y_i.scale(n.dot(g.y_j))).scale(h));
+    let w_i = n.mul_add(-yi_yj, g.y_j.scale(n.dot(g.y_i)));
+    let w_j = g.y_i.mul_add(-n.dot(g.y_j), n.scale(yi_yj));
+    let torque_i = -w_i.mul_add(h, g.e_i.cross_fused(g_i.cross_fused(n)));
+    let torque_j = -w_j.mul_add(h, g.e_j.cross_fused(g_j.cross_fused(n)));
 
     let half = T::splat(0.5);
-    let (bi2, bj2) = (b_i.length_squared(), b_j.length_squared());
-    let energy = half * axial * l0 * eps * eps
-        + bending * (bi2 + b_i.dot(b_j) + bj2)
-        + half * torsion * s * s;
+    let (bi2, bj2) = (b_i.dot(b_i), b_j.dot(b_j));
+    let energy = (half * axial * l0 * eps).mul_add(
+        eps,
+        bending.mul_add(bi2 + b_i.dot(b_j) + bj2, half * torsion * s * s),
+    );
     BeamTerms {
         force_j,
         torque_i,

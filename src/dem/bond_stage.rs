@@ -92,8 +92,10 @@ impl<'a> BondStage<'a> {
                 // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
                 return unsafe { self.run_chunk_avx512(first, out) };
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked just above.
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
                 return unsafe { self.run_chunk_avx2(first, out) };
             }
         }
@@ -102,7 +104,7 @@ impl<'a> BondStage<'a> {
 
     /// AVX2: four lanes in one register.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     fn run_chunk_avx2(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
         self.chunk::<super::lanes::F4Avx>(first, out)
     }
@@ -284,7 +286,8 @@ impl<'a> BondStage<'a> {
                 unsafe { (vec3(flat3(self.v), i3), vec3(flat3(self.v), j3)) };
             let (wi, wj): (V3<L>, V3<L>) =
                 unsafe { (vec3(flat3(self.w), i3), vec3(flat3(self.w), j3)) };
-            let v_rel = (vj + wj.cross(n.scale(-arm_j))) - (vi + wi.cross(n.scale(arm_i)));
+            let v_rel =
+                (vj + wj.cross_fused(n.scale(-arm_j))) - (vi + wi.cross_fused(n.scale(arm_i)));
             let c = contact_law(
                 n,
                 xi_,
@@ -467,9 +470,11 @@ mod tests {
             assert_eq!(fast, portable);
             // The AVX2 path too, where the CPU has it (the dispatcher may have taken AVX-512).
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
                 let mut avx2 = vec![PairForce::default(); n];
-                // SAFETY: AVX2 is available, checked just above.
+                // SAFETY: AVX2 and FMA are available, checked just above.
                 let ra = unsafe { stage.run_chunk_avx2(0, &mut avx2) };
                 assert_eq!(avx2, portable);
                 assert_eq!(ra.broke, rp.broke);

@@ -160,28 +160,36 @@ pub fn contact_law<T: Real>(
     let elastic = T::splat(c.hertz) * sqrt_r_xi * xi;
     let v_n = v_rel.dot(n);
     // No overlap (a masked lane of a kernel), no force: damping alone must not pull.
-    let normal = xi.select_gt(zero, (elastic - T::splat(c.gamma_n) * v_n).max(zero), zero);
+    let normal = xi.select_gt(
+        zero,
+        T::splat(-c.gamma_n).mul_add(v_n, elastic).max(zero),
+        zero,
+    );
     let damping_n = normal - elastic;
 
     // Tangential: viscous, -gamma_t v_t, unless Coulomb caps it at mu N, where
     // (gamma_t |v_t|)^2 > (mu N)^2; only then are |v_t| and a division needed.
-    let v_t = v_rel - n.scale(v_n);
-    let speed2 = v_t.length_squared();
+    let v_t = n.mul_add(-v_n, v_rel);
+    let speed2 = v_t.dot(v_t);
     let gamma_t = T::splat(c.gamma_t);
     let cap = T::splat(c.friction) * normal;
-    let excess = normal.select_gt(zero, gamma_t * gamma_t * speed2 - cap * cap, zero);
+    let excess = normal.select_gt(
+        zero,
+        (gamma_t * gamma_t).mul_add(speed2, -(cap * cap)),
+        zero,
+    );
     let mut coef = normal.select_gt(zero, gamma_t, zero);
     if excess.any_positive() {
         coef = excess.select_gt(zero, cap / speed2.sqrt(), coef);
     }
     let f_t = v_t.scale(-coef);
-    let force_j = n.scale(normal) + f_t;
+    let force_j = n.mul_add(normal, f_t);
     ContactTerms {
         force_j,
-        torque_i: n.scale(arm_i).cross(-f_t),
-        torque_j: n.scale(-arm_j).cross(f_t),
+        torque_i: n.scale(arm_i).cross_fused(-f_t),
+        torque_j: n.scale(-arm_j).cross_fused(f_t),
         energy: T::splat(0.4) * elastic * xi,
-        dissipation: -(damping_n * v_n + f_t.dot(v_t)),
+        dissipation: -damping_n.mul_add(v_n, f_t.dot(v_t)),
         normal_force: normal,
     }
 }

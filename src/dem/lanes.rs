@@ -4,8 +4,12 @@
 //! register) and `F8Avx512` (eight lanes, AVX-512), used only in kernels compiled for those
 //! features and chosen at run time.
 //!
-//! Every lane operation is the same IEEE-754 operation as the scalar one (no fused multiply-add,
-//! no reassociation), so a lane of a pack evaluation is bit-identical to the scalar result.
+//! Every lane operation is the same IEEE-754 operation on every lane type (no reassociation),
+//! so the packs give bit-identical results whatever the CPU. The one difference from the
+//! scalar `f64` is [`Real::mul_add`]: fused (one rounding) in every pack, two roundings in the
+//! scalar, which on the x86-64 baseline has no fused instruction. A pack lane and the scalar
+//! evaluation therefore agree to rounding, not bit for bit. The laws use `mul_add` only where
+//! an undeformed bond's exact zeros do not depend on it (see [`V3::cross`]).
 
 use std::ops::{Add, AddAssign, Div, Index, IndexMut, Mul, Neg, Sub};
 
@@ -33,6 +37,8 @@ pub trait Real:
     fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self;
     /// True when some lane is above zero (lets a law skip work no lane needs).
     fn any_positive(self) -> bool;
+    /// `self * a + b`: fused, with one rounding, in the packs; two roundings in `f64`.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 impl Real for f64 {
@@ -59,6 +65,10 @@ impl Real for f64 {
     #[inline(always)]
     fn any_positive(self) -> bool {
         self > 0.0
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        self * a + b
     }
 }
 
@@ -154,6 +164,13 @@ impl Real for F4 {
     fn any_positive(self) -> bool {
         self.0.iter().any(|&x| x > 0.0)
     }
+    /// Fused per lane (`f64::mul_add`: the FMA instruction where the target has one, a
+    /// correctly rounded library call otherwise), so this portable pack gives the bits of the
+    /// SIMD ones.
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        F4(lanes(|l| self.0[l].mul_add(a.0[l], b.0[l])))
+    }
 }
 
 /// A pack of lanes: [`F4`] everywhere, `F4Avx` and `F8Avx512` in code compiled for AVX.
@@ -237,12 +254,14 @@ impl<T: Real> V3<T> {
     pub fn new(x: T, y: T, z: T) -> Self {
         Self { x, y, z }
     }
-    /// Dot product.
+    /// Dot product, with [`Real::mul_add`].
     #[inline(always)]
     pub fn dot(self, o: Self) -> T {
-        self.x * o.x + self.y * o.y + self.z * o.z
+        self.z.mul_add(o.z, self.y.mul_add(o.y, self.x * o.x))
     }
-    /// Cross product.
+    /// Cross product without fused operations: a vector crossed with itself is exactly zero
+    /// (the fused form leaves each product's rounding error), so an undeformed bond, whose
+    /// chord direction equals its axis bit for bit, has exactly zero bending and twist.
     #[inline(always)]
     pub fn cross(self, o: Self) -> Self {
         Self {
@@ -251,15 +270,34 @@ impl<T: Real> V3<T> {
             z: self.x * o.y - o.x * self.y,
         }
     }
-    /// Squared length.
+    /// Cross product with [`Real::mul_add`], for the terms that vanish at rest anyway.
+    #[inline(always)]
+    pub fn cross_fused(self, o: Self) -> Self {
+        Self {
+            x: self.y.mul_add(o.z, -(o.y * self.z)),
+            y: self.z.mul_add(o.x, -(o.z * self.x)),
+            z: self.x.mul_add(o.y, -(o.x * self.y)),
+        }
+    }
+    /// `self * s + b` by component, with [`Real::mul_add`].
+    #[inline(always)]
+    pub fn mul_add(self, s: T, b: Self) -> Self {
+        Self {
+            x: self.x.mul_add(s, b.x),
+            y: self.y.mul_add(s, b.y),
+            z: self.z.mul_add(s, b.z),
+        }
+    }
+    /// Squared length, without fused operations: the chord length must round as the rest
+    /// length and bond axis did when the bond was made (glam's `length`, `normalize`).
     #[inline(always)]
     pub fn length_squared(self) -> T {
-        self.dot(self)
+        self.x * self.x + self.y * self.y + self.z * self.z
     }
-    /// Length.
+    /// Length, as [`Self::length_squared`].
     #[inline(always)]
     pub fn length(self) -> T {
-        self.dot(self).sqrt()
+        self.length_squared().sqrt()
     }
     /// Scaled by `s`.
     #[inline(always)]
@@ -282,12 +320,20 @@ impl<T: Real> V3<T> {
 }
 
 /// `v` turned by the unit quaternion with vector part `qv` and scalar part `qw`:
-/// t = 2 qv x v, v' = v + qw t + qv x t. One formula for scalars and lanes, so the step
-/// kernel and the scalar diagnostics turn the bond frames identically.
+/// t = qv x v, v' = v + (2 qw) t + (2 qv) x t, each component one chain of
+/// [`Real::mul_add`]. One formula for scalars and lanes (the step kernel and the scalar
+/// diagnostics turn the bond frames alike, to rounding); the identity (qv = 0, qw = 1) returns
+/// `v` exactly. 2 qv and 2 qw are shared when one quaternion turns several vectors.
 #[inline(always)]
 pub fn rotate<T: Real>(qv: V3<T>, qw: T, v: V3<T>) -> V3<T> {
-    let t = qv.cross(v).scale(T::splat(2.0));
-    v + t.scale(qw) + qv.cross(t)
+    let two = T::splat(2.0);
+    let (u, w) = (qv.scale(two), qw * two);
+    let t = qv.cross_fused(v);
+    V3::new(
+        u.y.mul_add(t.z, (-u.z).mul_add(t.y, w.mul_add(t.x, v.x))),
+        u.z.mul_add(t.x, (-u.x).mul_add(t.z, w.mul_add(t.y, v.y))),
+        u.x.mul_add(t.y, (-u.y).mul_add(t.x, w.mul_add(t.z, v.z))),
+    )
 }
 
 impl<T: Real> Add for V3<T> {
@@ -350,7 +396,7 @@ impl<L: Lanes> V3<L> {
 #[cfg(target_arch = "x86_64")]
 pub use avx::{F4Avx, F8Avx512};
 
-/// Four lanes in one AVX register. Only code compiled with the `avx` target feature may use
+/// Four lanes in one AVX register. Only code compiled with the `avx2` and `fma` target features may use
 /// it (the step kernels check the CPU at run time); every operation is the IEEE operation of
 /// the scalar path: `min`/`max`/`select_gt` follow the `if a < b { a } else { b }` forms
 /// exactly, NaN and signed zeros included.
@@ -434,6 +480,11 @@ mod avx {
                 let m = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, _mm256_setzero_pd());
                 _mm256_movemask_pd(m) != 0
             }
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: F4Avx is only used in functions compiled with AVX2 and FMA enabled.
+            F4Avx(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
         }
     }
 
@@ -551,6 +602,11 @@ mod avx {
         fn any_positive(self) -> bool {
             // SAFETY: as above.
             unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd()) != 0 }
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: as above (AVX-512 F has the fused multiply-add).
+            F8Avx512(unsafe { _mm512_fmadd_pd(self.0, a.0, b.0) })
         }
     }
 
