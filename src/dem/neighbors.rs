@@ -321,6 +321,8 @@ pub struct VerletList {
     pub incidence: Incidence,
     /// Positions when the list was built.
     reference: Vec<DVec3>,
+    /// Shift of the next staleness test ([`Self::shift`]).
+    shift: DVec3,
     skin: f64,
 }
 
@@ -344,6 +346,7 @@ impl VerletList {
             second,
             incidence,
             reference: x.to_vec(),
+            shift: DVec3::ZERO,
             skin,
         }
     }
@@ -358,48 +361,119 @@ impl VerletList {
         self.first.is_empty()
     }
 
-    /// True once some pair may have come closer than the build distance minus the skin.
-    ///
-    /// A pair's distance changes by at most |dx_i - u| + |dx_j - u| for any common shift u, so
-    /// the list is stale once the two largest |dx - u| add up to more than the skin; u is the
-    /// centre of the displacements' bounding box, which makes a rigid translation (the whole
-    /// sample flying) free.
+    /// True once some pair may have come closer than the build distance minus the skin, with
+    /// the shift u that is the centre of the current displacements' bounding box (two passes
+    /// over the positions; the time-step loop folds the test into its drift instead, see
+    /// [`Self::observe`]).
     pub fn is_stale(&self, x: &[DVec3]) -> bool {
-        const CHUNK: usize = 4096;
-        let boxes: Vec<(DVec3, DVec3)> = x
-            .par_chunks(CHUNK)
-            .zip(self.reference.par_chunks(CHUNK))
-            .map(|(a, b)| {
-                let (mut lo, mut hi) =
-                    (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-                for (p, r) in a.iter().zip(b) {
-                    let d = *p - *r;
-                    lo = lo.min(d);
-                    hi = hi.max(d);
-                }
-                (lo, hi)
-            })
-            .collect();
-        let (lo, hi) = boxes.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |acc, b| (acc.0.min(b.0), acc.1.max(b.1)),
-        );
-        let u = 0.5 * (lo + hi);
-        // The two largest squared displacements (a max-2 is independent of the order).
-        let top2 = |t: (f64, f64), d: f64| {
-            if d > t.0 { (d, t.0) } else { (t.0, t.1.max(d)) }
-        };
-        let tops: Vec<(f64, f64)> = x
-            .par_chunks(CHUNK)
-            .zip(self.reference.par_chunks(CHUNK))
-            .map(|(a, b)| {
-                a.iter().zip(b).fold((0.0, 0.0), |t, (p, r)| {
-                    top2(t, (*p - *r - u).length_squared())
+        let survey = |u: DVec3| {
+            let parts: Vec<Drift> = x
+                .par_chunks(DRIFT_CHUNK)
+                .zip(self.reference.par_chunks(DRIFT_CHUNK))
+                .map(|(a, b)| {
+                    let mut d = Drift::default();
+                    for (p, r) in a.iter().zip(b) {
+                        d.add(*p - *r, u);
+                    }
+                    d
                 })
-            })
-            .collect();
-        let (d1, d2) = tops.iter().fold((0.0, 0.0), |t, c| top2(top2(t, c.0), c.1));
-        d1.sqrt() + d2.sqrt() > self.skin
+                .collect();
+            parts.into_iter().fold(Drift::default(), Drift::merge)
+        };
+        let centre = survey(DVec3::ZERO).centre();
+        survey(centre).exceeds(self.skin)
+    }
+
+    /// Positions when the list was built.
+    pub fn reference(&self) -> &[DVec3] {
+        &self.reference
+    }
+
+    /// The shift u the next [`Drift`] measures displacements against: the centre of the last
+    /// observed displacements' bounding box (zero at a build).
+    pub fn shift(&self) -> DVec3 {
+        self.shift
+    }
+
+    /// Staleness from a [`Drift`] of every particle's displacement since the build, measured
+    /// against [`Self::shift`]; keeps the drift's box centre as the next shift. True once some
+    /// pair may have come closer than the build distance minus the skin.
+    pub fn observe(&mut self, drift: &Drift) -> bool {
+        self.shift = drift.centre();
+        drift.exceeds(self.skin)
+    }
+}
+
+/// Particles per partial [`Drift`] in [`VerletList::is_stale`].
+const DRIFT_CHUNK: usize = 4096;
+
+/// Displacements d = x - x_ref since a Verlet build, summarised for the staleness test: their
+/// bounding box and the two largest |d - u| for a shift u.
+///
+/// A pair's distance changes by at most |d_i - u| + |d_j - u| for any common shift u, so the
+/// list is stale once the two largest add up to more than the skin. The test holds for every
+/// u; the centre of the displacements' box makes a rigid translation (the whole sample flying)
+/// free, and the time-step loop uses the previous step's centre, which lets it summarise the
+/// displacements in the same pass that moves the particles. Partial summaries merge with
+/// max/min only, so the result does not depend on how the particles were split.
+#[derive(Debug, Clone, Copy)]
+pub struct Drift {
+    lo: DVec3,
+    hi: DVec3,
+    /// The two largest |d - u|^2, largest first.
+    top: (f64, f64),
+}
+
+impl Default for Drift {
+    fn default() -> Self {
+        Self {
+            lo: DVec3::splat(f64::INFINITY),
+            hi: DVec3::splat(f64::NEG_INFINITY),
+            top: (0.0, 0.0),
+        }
+    }
+}
+
+impl Drift {
+    /// Adds one particle's displacement `d`, measured against the shift `u`.
+    #[inline]
+    pub fn add(&mut self, d: DVec3, u: DVec3) {
+        self.lo = self.lo.min(d);
+        self.hi = self.hi.max(d);
+        self.push_top((d - u).length_squared());
+    }
+
+    #[inline]
+    fn push_top(&mut self, d2: f64) {
+        let t = self.top;
+        self.top = if d2 > t.0 {
+            (d2, t.0)
+        } else {
+            (t.0, t.1.max(d2))
+        };
+    }
+
+    /// The summary of both parts.
+    pub fn merge(mut self, o: Drift) -> Drift {
+        self.lo = self.lo.min(o.lo);
+        self.hi = self.hi.max(o.hi);
+        self.push_top(o.top.0);
+        self.push_top(o.top.1);
+        self
+    }
+
+    /// Centre of the displacements' bounding box (zero when there are none).
+    fn centre(&self) -> DVec3 {
+        if self.lo.x > self.hi.x {
+            DVec3::ZERO
+        } else {
+            0.5 * (self.lo + self.hi)
+        }
+    }
+
+    /// True when the two largest |d - u| add up to more than `skin`.
+    fn exceeds(&self, skin: f64) -> bool {
+        self.top.0.sqrt() + self.top.1.sqrt() > skin
     }
 }
 
@@ -407,11 +481,14 @@ impl VerletList {
 mod tests {
     use super::*;
 
+    fn radius_of(n: usize) -> Vec<f64> {
+        vec![0.1; n]
+    }
+
     #[test]
     fn staleness_uses_the_two_largest_relative_displacements() {
         let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
-        let radius = vec![0.1; 10];
-        let list = VerletList::build(&x, &radius, 0.4, |_, _| false);
+        let list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false);
         let moved = |shifts: &[(usize, DVec3)]| {
             let mut y: Vec<DVec3> = x.iter().map(|p| *p + DVec3::new(0.0, 5.0, 0.0)).collect();
             for &(k, d) in shifts {
@@ -425,6 +502,38 @@ mod tests {
         assert!(!moved(&[(3, DVec3::new(0.39, 0.0, 0.0))]));
         assert!(!moved(&[(3, DVec3::X * 0.2), (4, -DVec3::X * 0.19)]));
         assert!(moved(&[(3, DVec3::X * 0.2), (4, -DVec3::X * 0.21)]));
+    }
+
+    /// The time-step loop's form: one drift per step against the previous step's box centre.
+    #[test]
+    fn observed_drift_lags_the_shift_by_one_step() {
+        let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
+        let mut list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false);
+        let mut step = |y: &[DVec3], list: &mut VerletList| {
+            let mut d = Drift::default();
+            for (p, r) in y.iter().zip(list.reference()) {
+                d.add(*p - *r, list.shift());
+            }
+            list.observe(&d)
+        };
+        // The sample flies at 0.1 per step: each step's test sees 0.1 per particle against the
+        // lagged shift (0.1 + 0.1 < 0.4), so flying for 50 steps never makes the list stale.
+        let mut y = x.clone();
+        for _ in 0..50 {
+            y.iter_mut().for_each(|p| p.y += 0.1);
+            assert!(!step(&y, &mut list));
+        }
+        assert!((list.shift().y - 5.0).abs() < 1e-12);
+        // Two particles approaching by 0.45 on top of the flight: stale (their |d - u| are
+        // |(0.25, 0.1)| + |(0.2, 0.1)| = 0.49 > 0.4 with the lag); by 0.2, not.
+        y.iter_mut().for_each(|p| p.y += 0.1);
+        let mut close = y.clone();
+        close[3].x += 0.1;
+        close[4].x -= 0.1;
+        assert!(!step(&close, &mut list.clone()));
+        y[3].x += 0.25;
+        y[4].x -= 0.2;
+        assert!(step(&y, &mut list));
     }
 
     #[test]

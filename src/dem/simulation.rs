@@ -16,7 +16,7 @@ use super::bond_stage::{BondStage, ChunkResult};
 use super::hertz::{Body, ContactCoefficients, hertz_contact};
 use super::incidence::{Incidence, PairForce};
 use super::integrator::{drift_rotate, half_kick};
-use super::neighbors::VerletList;
+use super::neighbors::{Drift, VerletList};
 use super::plate::plate_contact;
 use super::stability::{CriticalStep, bond_critical_step, contact_critical_step};
 use super::state::{Bonds, Particles};
@@ -71,9 +71,9 @@ pub struct Ledger {
 /// Wall-clock seconds spent in each stage of the step pipeline (see [`Simulation::step`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct StageTimes {
-    /// Stage 1: half kick, drift, rotate.
+    /// Stage 1: half kick, drift, rotate, and the displacement summary for the staleness test.
     pub integrate: f64,
-    /// Stage 2: staleness check and Verlet-list rebuilds.
+    /// Stage 2: the staleness decision and Verlet-list rebuilds.
     pub neighbors: f64,
     /// Stage 3: bond slots (beams, breaking, bonded pairs' contacts).
     pub bonds: f64,
@@ -285,7 +285,8 @@ impl Simulation {
     /// One time step (velocity Verlet, MODEL.md section 3):
     ///
     /// 1. [`Self::integrate_first_half`]: half kick with the current forces, drift, rotate;
-    /// 2. [`Self::update_neighbors`]: rebuild the Verlet list if a particle moved half the skin;
+    /// 2. [`Self::update_neighbors`]: rebuild the Verlet list once two particles may together
+    ///    have used up the skin (tested from stage 1's summary of the displacements);
     /// 3. [`Self::compute_bonds`]: every bond slot into the bond buffer: beam law of intact
     ///    bonds, breaking those that meet the elliptic rule (they exert no force from this step
     ///    on), and the Hertz contact of the slot's two particles;
@@ -302,9 +303,9 @@ impl Simulation {
             clock = now;
         };
         let mut t = self.timers;
-        self.integrate_first_half();
+        let drift = self.integrate_first_half();
         lap(&mut t.integrate);
-        if self.update_neighbors() {
+        if self.update_neighbors(&drift) {
             t.rebuilds += 1;
         }
         lap(&mut t.neighbors);
@@ -350,31 +351,39 @@ impl Simulation {
         self.ledger.damping_loss += (bonded_diss + free_diss + plate_diss) * dt;
     }
 
-    /// Stage 1: half kick, drift, rotate.
-    fn integrate_first_half(&mut self) {
+    /// Stage 1: half kick, drift, rotate; returns the displacements' [`Drift`] since the last
+    /// Verlet build, summarised in the same pass for the staleness test of stage 2.
+    fn integrate_first_half(&mut self) -> Drift {
         let dt = self.params.run.time_step_s;
         let p = &mut self.particles;
         let (f, t, inv_mass, inv_inertia) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
-        p.x.par_chunks_mut(CHUNK)
-            .zip(p.q.par_chunks_mut(CHUNK))
-            .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
-            .enumerate()
-            .for_each(|(c, ((x, q), (v, w)))| {
-                let base = c * CHUNK;
-                for k in 0..x.len() {
-                    let a = base + k;
-                    half_kick(
-                        &mut v[k],
-                        &mut w[k],
-                        f[a],
-                        t[a],
-                        inv_mass[a],
-                        inv_inertia[a],
-                        0.5 * dt,
-                    );
-                    drift_rotate(&mut x[k], &mut q[k], v[k], w[k], dt);
-                }
-            });
+        let (reference, u) = (self.contacts.reference(), self.contacts.shift());
+        let parts: Vec<Drift> =
+            p.x.par_chunks_mut(CHUNK)
+                .zip(p.q.par_chunks_mut(CHUNK))
+                .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
+                .enumerate()
+                .map(|(c, ((x, q), (v, w)))| {
+                    let base = c * CHUNK;
+                    let mut drift = Drift::default();
+                    for k in 0..x.len() {
+                        let a = base + k;
+                        half_kick(
+                            &mut v[k],
+                            &mut w[k],
+                            f[a],
+                            t[a],
+                            inv_mass[a],
+                            inv_inertia[a],
+                            0.5 * dt,
+                        );
+                        drift_rotate(&mut x[k], &mut q[k], v[k], w[k], dt);
+                        drift.add(x[k] - reference[a], u);
+                    }
+                    drift
+                })
+                .collect();
+        parts.into_iter().fold(Drift::default(), Drift::merge)
     }
 
     /// Rebuilds the contact candidates now (for timing the rebuild; a run rebuilds by itself).
@@ -383,9 +392,10 @@ impl Simulation {
         self.rebuild_neighbors();
     }
 
-    /// Stage 2: rebuild the contact candidates when stale; true when rebuilt.
-    fn update_neighbors(&mut self) -> bool {
-        let stale = self.contacts.is_stale(&self.particles.x);
+    /// Stage 2: rebuild the contact candidates when stale (from stage 1's `drift`); true when
+    /// rebuilt.
+    fn update_neighbors(&mut self, drift: &Drift) -> bool {
+        let stale = self.contacts.observe(drift);
         if stale {
             self.rebuild_neighbors();
         }
