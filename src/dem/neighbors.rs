@@ -509,7 +509,7 @@ mod tests {
     fn observed_drift_lags_the_shift_by_one_step() {
         let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
         let mut list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false);
-        let mut step = |y: &[DVec3], list: &mut VerletList| {
+        let step = |y: &[DVec3], list: &mut VerletList| {
             let mut d = Drift::default();
             for (p, r) in y.iter().zip(list.reference()) {
                 d.add(*p - *r, list.shift());
