@@ -50,6 +50,34 @@ impl Incidence {
         Self { offsets, entries }
     }
 
+    /// Asks the CPU to start loading the buffer slots of particle `p` (and the entries naming
+    /// them) into cache, so that a later [`Self::gather`] of `p` does not wait on them: the
+    /// slots of a particle's second-end pairs lie far apart in the buffer. A hint only; it
+    /// changes no value.
+    #[inline]
+    pub fn prefetch(&self, p: usize, buffer: &[PairForce]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let (Some(&lo), Some(&hi)) = (self.offsets.get(p), self.offsets.get(p + 1)) else {
+                return;
+            };
+            for &e in &self.entries[lo as usize..hi as usize] {
+                if let Some(slot) = buffer.get((e >> 1) as usize) {
+                    let at = (slot as *const PairForce).cast::<i8>();
+                    // SAFETY: a prefetch never faults and reads nothing into the program; the
+                    // address is that of a live slot. A slot (72 bytes) may span two lines.
+                    unsafe {
+                        _mm_prefetch::<_MM_HINT_T0>(at);
+                        _mm_prefetch::<_MM_HINT_T0>(at.add(64));
+                    }
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (p, buffer);
+    }
+
     /// Sum of force and torque on particle `p` from the pair buffer.
     #[inline]
     pub fn gather(&self, p: usize, buffer: &[PairForce]) -> (DVec3, DVec3) {

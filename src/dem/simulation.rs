@@ -28,6 +28,10 @@ use crate::{Error, Result};
 /// Items per parallel work unit (also the granularity of the deterministic partial sums).
 const CHUNK: usize = 2048;
 
+/// How many particles ahead the gather prefetches its bond and contact slots
+/// ([`Incidence::prefetch`]; 4, 8 and 16 measured, 8 the fastest by a little).
+const PREFETCH_AHEAD: usize = 8;
+
 /// Broken bond slots are compacted out at a neighbour rebuild once they exceed this fraction
 /// (compaction moves every bond array; below it, the broken slots cost little).
 const COMPACT_FRACTION: f64 = 0.02;
@@ -551,6 +555,8 @@ impl Simulation {
                     let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
                     for k in 0..v.len() {
                         let a = c * CHUNK + k;
+                        bond_inc.prefetch(a + PREFETCH_AHEAD, bond_buf);
+                        contact_inc.prefetch(a + PREFETCH_AHEAD, contact_buf);
                         let (fb, tb) = bond_inc.gather(a, bond_buf);
                         let (fc, tc) = contact_inc.gather(a, contact_buf);
                         let (mut fa, mut ta) = (fb + fc, tb + tc);
