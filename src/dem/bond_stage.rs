@@ -233,49 +233,59 @@ impl<'a> BondStage<'a> {
             load(&b.bending_threshold),
             beam.bend_sin2,
             beam.bend_cos,
-        )
-        .to_array();
+        );
         let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
-        let mut beam_on = L::lanes(|_| 0.0);
-        for l in 0..valid {
-            if was_broken[l] {
-                continue;
-            }
-            if clear[l] > 0.0 {
-                beam_on[l] = 1.0;
-                continue;
-            }
-            let r = lane(&beam, l);
-            let (eps_th, theta_th) = (
-                at(&b.strain_threshold, s[l]),
-                at(&b.bending_threshold, s[l]),
-            );
-            match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
-                None => beam_on[l] = 1.0,
-                Some(mode) => {
-                    let (i, j) = (ii[l], jj[l]);
-                    let power = r.force_j.dot(self.v[j] - self.v[i])
-                        + r.torque_i.dot(self.w[i])
-                        + r.torque_j.dot(self.w[j]);
-                    res.released += r.energy + 0.5 * self.dt * power;
-                    res.broke.push((s[l] as u32, mode));
+        let none_broken = !(0..L::N).any(|l| was_broken[l]);
+        // The common group: every slot intact and cleared by the bound, no lane to visit.
+        let on = if none_broken && clear.all_positive() {
+            L::splat(1.0)
+        } else {
+            let clear = clear.to_array();
+            let mut beam_on = L::lanes(|_| 0.0);
+            for l in 0..valid {
+                if was_broken[l] {
+                    continue;
+                }
+                if clear[l] > 0.0 {
+                    beam_on[l] = 1.0;
+                    continue;
+                }
+                let r = lane(&beam, l);
+                let (eps_th, theta_th) = (
+                    at(&b.strain_threshold, s[l]),
+                    at(&b.bending_threshold, s[l]),
+                );
+                match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
+                    None => beam_on[l] = 1.0,
+                    Some(mode) => {
+                        let (i, j) = (ii[l], jj[l]);
+                        let power = r.force_j.dot(self.v[j] - self.v[i])
+                            + r.torque_i.dot(self.w[i])
+                            + r.torque_j.dot(self.w[j]);
+                        res.released += r.energy + 0.5 * self.dt * power;
+                        res.broke.push((s[l] as u32, mode));
+                    }
                 }
             }
-        }
+            L::from_array(beam_on)
+        };
 
         // Contact of the slot's pair, evaluated at zero overlap where there is none and masked.
         let ri = unsafe { L::gather_at(self.radius, i1, 0) };
         let rj = unsafe { L::gather_at(self.radius, j1, 0) };
         let overlap = ri + rj - beam.length;
-        let allowed = L::from_array(L::lanes(|l| {
-            if l < valid && (self.bonded_contacts || was_broken[l]) {
-                1.0
-            } else {
-                0.0
-            }
-        }));
+        let allowed = if FULL && self.bonded_contacts {
+            L::splat(1.0)
+        } else {
+            L::from_array(L::lanes(|l| {
+                if l < valid && (self.bonded_contacts || was_broken[l]) {
+                    1.0
+                } else {
+                    0.0
+                }
+            }))
+        };
         let active = overlap.select_gt(zero, allowed, zero);
-        let on = L::from_array(beam_on);
         let (force, t_i, t_j) = if active.any_positive() {
             let xi_ = overlap.select_gt(zero, overlap, zero) * active;
             let n = beam.direction;

@@ -37,6 +37,8 @@ pub trait Real:
     fn select_gt(self, rhs: Self, a: Self, b: Self) -> Self;
     /// True when some lane is above zero (lets a law skip work no lane needs).
     fn any_positive(self) -> bool;
+    /// True when every lane is above zero (NaN is not).
+    fn all_positive(self) -> bool;
     /// `self * a + b`: fused, with one rounding, in the packs; two roundings in `f64`.
     fn mul_add(self, a: Self, b: Self) -> Self;
 }
@@ -64,6 +66,10 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn any_positive(self) -> bool {
+        self > 0.0
+    }
+    #[inline(always)]
+    fn all_positive(self) -> bool {
         self > 0.0
     }
     #[inline(always)]
@@ -163,6 +169,10 @@ impl Real for F4 {
     #[inline(always)]
     fn any_positive(self) -> bool {
         self.0.iter().any(|&x| x > 0.0)
+    }
+    #[inline(always)]
+    fn all_positive(self) -> bool {
+        self.0.iter().all(|&x| x > 0.0)
     }
     /// Fused per lane (`f64::mul_add`: the FMA instruction where the target has one, a
     /// correctly rounded library call otherwise), so this portable pack gives the bits of the
@@ -482,6 +492,14 @@ mod avx {
             }
         }
         #[inline(always)]
+        fn all_positive(self) -> bool {
+            // SAFETY: as above.
+            unsafe {
+                let m = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, _mm256_setzero_pd());
+                _mm256_movemask_pd(m) == 0b1111
+            }
+        }
+        #[inline(always)]
         fn mul_add(self, a: Self, b: Self) -> Self {
             // SAFETY: F4Avx is only used in functions compiled with AVX2 and FMA enabled.
             F4Avx(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
@@ -604,6 +622,11 @@ mod avx {
             unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd()) != 0 }
         }
         #[inline(always)]
+        fn all_positive(self) -> bool {
+            // SAFETY: as above.
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd()) == 0xff }
+        }
+        #[inline(always)]
         fn mul_add(self, a: Self, b: Self) -> Self {
             // SAFETY: as above (AVX-512 F has the fused multiply-add).
             F8Avx512(unsafe { _mm512_fmadd_pd(self.0, a.0, b.0) })
@@ -669,6 +692,11 @@ mod tests {
                 if a[k] > b[k] { a[k] } else { b[k] }
             );
         }
+        assert!(F4([1.0, 2.0, 1e-300, 3.0]).all_positive());
+        assert!(!F4([1.0, 2.0, 0.0, 3.0]).all_positive());
+        assert!(!F4([1.0, f64::NAN, 1.0, 3.0]).all_positive());
+        assert!(F4([-1.0, -2.0, 0.5, f64::NAN]).any_positive());
+        assert!(!F4([-1.0, 0.0, -0.0, f64::NAN]).any_positive());
         let u: V3<F4> = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
         let w: V3<F4> = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
         let (uu, ww, cc) = (u.unpack(), w.unpack(), u.cross(w).unpack());
