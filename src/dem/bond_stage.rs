@@ -6,7 +6,9 @@
 //! are left out of the Verlet list, so their contact is computed here, from the chord the beam
 //! needs anyway. A broken slot exerts only the contact until a neighbour rebuild compacts it out
 //! and its pair, if still close, joins the Verlet list. The laws are the generic ones of their
-//! own modules evaluated in lanes; each lane is bit-identical to the scalar evaluation.
+//! own modules evaluated in lanes. The lane paths (AVX-512, AVX2 with FMA, portable) give
+//! the same bits; they agree with the scalar evaluation to rounding, since only the packs fuse
+//! multiply-adds ([`super::lanes`]).
 
 use glam::{DQuat, DVec3};
 
