@@ -2,9 +2,10 @@
 //!
 //! Cells have the side of the largest interaction range, so every pair within range lies in
 //! the same or an adjacent cell (27 cells), and the search is O(N). The Verlet list holds all
-//! pairs (i < j) closer than r_i + r_j + skin; it stays valid until some particle has moved
-//! more than skin / 2 since it was built. Lists are assembled in particle order, so they do not
-//! depend on the thread count.
+//! pairs (i < j) closer than r_i + r_j + skin; it stays valid until the two largest
+//! displacements since it was built, measured against a common shift, add up to the skin
+//! ([`Drift`]). Lists are assembled in particle order, so they do not depend on the thread
+//! count.
 
 use glam::DVec3;
 use rayon::prelude::*;
