@@ -280,7 +280,7 @@ const RULE_MARGIN: f64 = 1e-12;
 /// both bending angles; zero or negative (or NaN) where [`breaking_rule`] must decide.
 ///
 /// With s^2 = |n x e|^2 and cos theta = n . e > 0 (theta < pi/2), theta = asin(s) <=
-/// s (1 + K s^2) ([`ASIN_SLACK`]), 0.2% above theta at theta = 3.5 degrees. Multiplying the
+/// s (1 + K s^2) (`ASIN_SLACK`), 0.2% above theta at theta = 3.5 degrees. Multiplying the
 /// rule by eps_th^2 theta_th and squaring both (positive) sides gives
 /// s^2 (1 + K s^2)^2 c^2 < m^2 with c = eps_th^2 and m = theta_th (c (1 - margin) - eps^2) > 0.
 #[inline(always)]
