@@ -187,7 +187,8 @@ pub fn beam_law<T: Real>(
     let yy = g.y_i.cross(g.y_j);
     let s = n.dot(yy);
 
-    // Fused operations only from here on: every term below vanishes at rest, exactly.
+    // Fused operations from here on. Each term below that matters at rest (forces, torques,
+    // energy, sin^2) is built from eps, b_i, b_j and s, exactly zero there, so it stays zero.
     let two = T::splat(2.0);
     let g_i = b_i.mul_add(two, b_j).scale(bending);
     let g_j = b_j.mul_add(two, b_i).scale(bending);

@@ -406,10 +406,11 @@ impl<L: Lanes> V3<L> {
 #[cfg(target_arch = "x86_64")]
 pub use avx::{F4Avx, F8Avx512};
 
-/// Four lanes in one AVX register. Only code compiled with the `avx2` and `fma` target features may use
-/// it (the step kernels check the CPU at run time); every operation is the IEEE operation of
-/// the scalar path: `min`/`max`/`select_gt` follow the `if a < b { a } else { b }` forms
-/// exactly, NaN and signed zeros included.
+/// Four lanes in one AVX register. Only code compiled with the `avx2` and `fma` target features
+/// may use it (the step kernels check the CPU at run time). Every operation is the IEEE
+/// operation of the portable pack [`F4`]: `min`/`max`/`select_gt` follow the
+/// `if a < b { a } else { b }` forms exactly, NaN and signed zeros included, and `mul_add` is
+/// the fused multiply-add.
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use std::arch::x86_64::*;
@@ -692,6 +693,13 @@ mod tests {
                 if a[k] > b[k] { a[k] } else { b[k] }
             );
         }
+        // mul_add is fused in the pack (one rounding) and not in the scalar: with
+        // a = 1 + 2^-30, a * a - 1 rounds its 2^-60 term away unless fused.
+        let e = (2.0f64).powi(-30);
+        let fa4 = F4::splat(1.0 + e);
+        let fused = fa4.mul_add(fa4, F4::splat(-1.0)).0[0];
+        assert_eq!(fused, 2.0 * e + e * e);
+        assert_eq!(Real::mul_add(1.0 + e, 1.0 + e, -1.0), 2.0 * e);
         assert!(F4([1.0, 2.0, 1e-300, 3.0]).all_positive());
         assert!(!F4([1.0, 2.0, 0.0, 3.0]).all_positive());
         assert!(!F4([1.0, f64::NAN, 1.0, 3.0]).all_positive());

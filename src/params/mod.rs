@@ -141,8 +141,8 @@ pub struct RunParams {
     /// Largest accepted fraction of the estimated critical time step, dimensionless. Default 0.5.
     pub stability_fraction: f64,
     /// Verlet-list skin as a fraction of the largest particle diameter, dimensionless.
-    /// Default 0.4; the list is rebuilt when a particle has moved half the skin (relative to
-    /// the sample's common motion). Results do not depend on it beyond round-off (it moves
+    /// Default 0.4; the list is rebuilt once the two largest displacements since the last
+    /// build, relative to the sample's common motion, add up to the skin. Results do not depend on it beyond round-off (it moves
     /// the rebuilds at which broken bond slots are compacted, and so the order of some sums).
     /// 0.4 keeps the cut, 1.4 d, below the hcp second neighbours at sqrt(2) d, and needs
     /// 35-40% fewer rebuilds than 0.25 in a fragmenting run (BENCHMARKS.md).
