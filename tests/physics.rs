@@ -741,3 +741,68 @@ fn undamped_ball_energy_within_1e4_at_fine_step() {
     eprintln!("energy at dt = 1.5e-9 s: max |H - H0| / H0 = {worst:.3e} over 1e4 steps");
     assert!(worst < 1e-4, "{worst}");
 }
+
+#[test]
+fn fragmenting_impact_misses_no_contact() {
+    // A 2 mm hcp ball at 200 m/s sheds single elements and small clusters, some of which the
+    // Verlet list treats as free (their own clearance instead of the shared skin); halfway, every
+    // velocity is reversed. After every step, every touching pair must be in the list or have a
+    // bond slot: brute force over all pairs, 6000 steps (60 us).
+    let sample = hcp_ball(2e-3, DVec3::ZERO);
+    let mut params = Params::default();
+    params.run.max_time_s = 6e-5;
+    let mut impact = Impact::prepare(
+        &sample,
+        &params,
+        ImpactSpeed::Velocity(200.0),
+        DQuat::IDENTITY,
+        3,
+    )
+    .unwrap();
+    let (mut most_free, mut touching, mut steps) = (0, 0, 0);
+    while impact.sim.time < params.run.max_time_s {
+        if steps == 3000 {
+            // Send everything back where it came from: the ejecta fly into one another and
+            // into the sample, the hard case for the free particles' clearances.
+            let p = &mut impact.sim.particles;
+            p.v.iter_mut().for_each(|v| *v = -*v);
+            p.w.iter_mut().for_each(|w| *w = -*w);
+        }
+        impact.sim.step();
+        steps += 1;
+        let sim = &impact.sim;
+        let mut known = std::collections::HashSet::new();
+        known.extend(
+            sim.contacts
+                .first
+                .iter()
+                .copied()
+                .zip(sim.contacts.second.iter().copied()),
+        );
+        known.extend(sim.bonds.i.iter().copied().zip(sim.bonds.j.iter().copied()));
+        let (x, r) = (&sim.particles.x, &sim.particles.radius);
+        for i in 0..x.len() {
+            for j in i + 1..x.len() {
+                if (x[j] - x[i]).length() < r[i] + r[j] {
+                    touching += 1;
+                    assert!(
+                        known.contains(&(i as u32, j as u32)),
+                        "step {steps}: particles {i} and {j} touch, unlisted"
+                    );
+                }
+            }
+        }
+        most_free = most_free.max(sim.contacts.free_count());
+    }
+    eprintln!(
+        "{steps} steps, {} rebuilds, up to {most_free} free particles, {touching} touching pairs \
+         checked, {} bonds broken",
+        impact.sim.timers.rebuilds,
+        impact.sim.broken_bonds()
+    );
+    assert!(
+        most_free >= 10,
+        "the run must exercise free particles: {most_free}"
+    );
+    assert!(touching > 100_000);
+}

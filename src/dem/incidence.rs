@@ -78,6 +78,12 @@ impl Incidence {
         let _ = (p, buffer);
     }
 
+    /// Number of pairs particle `p` belongs to.
+    #[inline]
+    pub fn count(&self, p: usize) -> usize {
+        (self.offsets[p + 1] - self.offsets[p]) as usize
+    }
+
     /// Sum of force and torque on particle `p` from the pair buffer.
     #[inline]
     pub fn gather(&self, p: usize, buffer: &[PairForce]) -> (DVec3, DVec3) {

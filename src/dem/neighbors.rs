@@ -4,8 +4,11 @@
 //! the same or an adjacent cell (27 cells), and the search is O(N). The Verlet list holds all
 //! pairs (i < j) closer than r_i + r_j + skin; it stays valid until the two largest
 //! displacements since it was built, measured against a common shift, add up to the skin
-//! ([`Drift`]). Lists are assembled in particle order, so they do not depend on the thread
-//! count.
+//! ([`Drift`]). A *free* particle, one that has few bonds left and at most a few particles
+//! near it, gets a wider list and its own clearance, so that elements ejected alone or in a
+//! small spray do not force a rebuild each time they cross the skin
+//! ([`VerletList::build_with_clearance`]). Lists are assembled in particle order, so they do
+//! not depend on the thread count.
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -270,6 +273,87 @@ impl CellGrid {
     }
 }
 
+/// What [`CellGrid::neighbourhood`] found around one point.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Neighbourhood {
+    /// The points q whose distance d to p satisfies r_p + r_q + near <= d < r_p + r_q + far,
+    /// in the order scanned.
+    pub between: Vec<u32>,
+    /// A lower bound on the gap d - r_p - r_q of every other point at least `far` from p (the
+    /// exact least such gap when the search reached it).
+    pub clearance: f64,
+}
+
+impl CellGrid {
+    /// The points around `p` that `skip(q)` does not exclude, searched over the cells within
+    /// `max_shell` cells of p's (cubic shells, nearest first); `r_max` bounds every radius.
+    /// With gaps g = d - r_p - r_q, it lists the points with `near <= g < far` (tested on
+    /// distances, as [`Self::pairs`] does) and bounds the gaps of those beyond `far`; `None`
+    /// once more than `most` points lie in that band (p is crowded, and the search stops).
+    ///
+    /// After the shells up to s are scanned, every point not yet seen lies more than s cell
+    /// sides from p, so its gap is at least s * cell - r_p - r_max. The search goes on until
+    /// that bound reaches `far` and the least gap found beyond `far` (so it is exact), or
+    /// until `max_shell`, where the bound caps the clearance.
+    #[allow(clippy::too_many_arguments)]
+    pub fn neighbourhood(
+        &self,
+        points: &[DVec3],
+        radius: &[f64],
+        p: usize,
+        r_max: f64,
+        max_shell: i64,
+        (near, far): (f64, f64),
+        most: usize,
+        skip: impl Fn(usize) -> bool,
+    ) -> Option<Neighbourhood> {
+        let k = Self::key(points[p], self.cell);
+        let mut found = Neighbourhood {
+            between: Vec::new(),
+            clearance: f64::INFINITY,
+        };
+        for s in 0..=max_shell {
+            for dx in -s..=s {
+                for dy in -s..=s {
+                    // Only the shell's surface: the inner cells were scanned before.
+                    let step = if s > 0 && dx.abs() < s && dy.abs() < s {
+                        2 * s
+                    } else {
+                        1
+                    };
+                    let mut dz = -s;
+                    while dz <= s {
+                        let cell = self.cell_range((k.0 + dx, k.1 + dy, k.2 + dz));
+                        for &q in &self.entries[cell] {
+                            let q = q as usize;
+                            if q == p || skip(q) {
+                                continue;
+                            }
+                            let d = (points[q] - points[p]).length();
+                            let touch = radius[p] + radius[q];
+                            if d >= touch + far {
+                                found.clearance = found.clearance.min(d - touch);
+                            } else if d >= touch + near {
+                                if found.between.len() == most {
+                                    return None;
+                                }
+                                found.between.push(q as u32);
+                            }
+                        }
+                        dz += step;
+                    }
+                }
+            }
+            let bound = s as f64 * self.cell - radius[p] - r_max;
+            if s == max_shell || (bound >= far && found.clearance <= bound) {
+                found.clearance = found.clearance.min(bound);
+                break;
+            }
+        }
+        Some(found)
+    }
+}
+
 /// `v.floor() as i64` without the libm call (the default x86-64 target has no SSE4.1 `roundsd`).
 #[inline]
 fn floor_i64(v: f64) -> i64 {
@@ -322,24 +406,88 @@ pub struct VerletList {
     pub incidence: Incidence,
     /// Positions when the list was built.
     reference: Vec<DVec3>,
+    /// Per particle: 0 for an ordinary particle, or the clearance c > 0 of a free one
+    /// ([`Self::build_with_clearance`]), rounded down.
+    clearance: Vec<f32>,
     /// Shift of the next staleness test ([`Self::shift`]).
     shift: DVec3,
     skin: f64,
 }
 
 impl VerletList {
-    /// Builds the list; `exclude(i, j)` removes pairs (e.g. bonded ones) from it.
+    /// Builds the list; `exclude(i, j)` removes pairs (e.g. bonded ones) from it. Every
+    /// particle is ordinary: the list is stale once the two largest displacements add up to
+    /// the skin.
     pub fn build(
         x: &[DVec3],
         radius: &[f64],
         skin: f64,
         exclude: impl Fn(usize, usize) -> bool + Sync,
     ) -> Self {
+        Self::build_with_clearance(x, radius, skin, exclude, |_| false)
+    }
+
+    /// Builds the list as [`Self::build`] does, and makes every particle p for which `loose(p)`
+    /// holds *free* (the caller's guess that p may fly off alone, for example a particle with
+    /// few intact bonds): p's list also gets every pair closer than [`FREE_SKINS`] skins, and
+    /// p is given its clearance, the least gap to any particle it is neither listed nor
+    /// excluded with, searched up to [`CLEARANCE_SHELLS`] cells away (at least `FREE_SKINS`
+    /// skins). A free particle leaves the ordinary test and is held to its own clearance
+    /// instead ([`Drift`]), so an ejected element, or a spray of them flying side by side,
+    /// does not force a rebuild every time one crosses the skin.
+    pub fn build_with_clearance(
+        x: &[DVec3],
+        radius: &[f64],
+        skin: f64,
+        exclude: impl Fn(usize, usize) -> bool + Sync,
+        loose: impl Fn(usize) -> bool + Sync,
+    ) -> Self {
         let r_max = radius.iter().copied().fold(0.0, f64::max);
         let grid = CellGrid::new(x, 2.0 * r_max + skin);
-        let pairs = grid.pairs(x, |i, j, d| {
+        let mut pairs = grid.pairs(x, |i, j, d| {
             d < radius[i] + radius[j] + skin && !exclude(i, j)
         });
+        let loose: Vec<u32> = (0..x.len() as u32)
+            .into_par_iter()
+            .with_min_len(DRIFT_CHUNK)
+            .filter(|&p| loose(p as usize))
+            .collect();
+        let found: Vec<Option<Neighbourhood>> = loose
+            .par_iter()
+            .map(|&p| {
+                let p = p as usize;
+                let band = (skin, FREE_SKINS * skin);
+                let skip = |q: usize| exclude(p.min(q), p.max(q));
+                grid.neighbourhood(
+                    x,
+                    radius,
+                    p,
+                    r_max,
+                    CLEARANCE_SHELLS,
+                    band,
+                    FREE_COMPANIONS,
+                    skip,
+                )
+            })
+            .collect();
+        let mut clearance = vec![0.0f32; x.len()];
+        let mut extra = Vec::new();
+        for (&p, n) in loose.iter().zip(&found) {
+            // A crowded particle stays ordinary, and so does one whose clearance the search
+            // could not bring to two skins (only with an unusual cell size); their pairs in
+            // the band stay out of the list, which the ordinary rule covers.
+            let Some(n) = n else { continue };
+            let c = round_down(n.clearance);
+            if f64::from(c) >= FREE_CLEARANCE * skin {
+                clearance[p as usize] = c;
+                extra.extend(n.between.iter().map(|&q| (p.min(q), p.max(q))));
+            }
+        }
+        if !extra.is_empty() {
+            extra.sort_unstable();
+            extra.dedup();
+            pairs = merge_sorted(&pairs, &extra);
+        }
         let (first, second): (Vec<u32>, Vec<u32>) = pairs.into_iter().unzip();
         let incidence = Incidence::build(x.len(), &first, &second);
         Self {
@@ -347,6 +495,7 @@ impl VerletList {
             second,
             incidence,
             reference: x.to_vec(),
+            clearance,
             shift: DVec3::ZERO,
             skin,
         }
@@ -371,10 +520,11 @@ impl VerletList {
             let parts: Vec<Drift> = x
                 .par_chunks(DRIFT_CHUNK)
                 .zip(self.reference.par_chunks(DRIFT_CHUNK))
-                .map(|(a, b)| {
+                .zip(self.clearance.par_chunks(DRIFT_CHUNK))
+                .map(|((a, b), c)| {
                     let mut d = Drift::default();
-                    for (p, r) in a.iter().zip(b) {
-                        d.add(*p - *r, u);
+                    for ((p, r), c) in a.iter().zip(b).zip(c) {
+                        d.add(*p - *r, u, *c);
                     }
                     d
                 })
@@ -388,6 +538,17 @@ impl VerletList {
     /// Positions when the list was built.
     pub fn reference(&self) -> &[DVec3] {
         &self.reference
+    }
+
+    /// Per particle, the clearance of a free particle or 0 for an ordinary one (the third
+    /// argument of [`Drift::add`]).
+    pub fn clearance(&self) -> &[f32] {
+        &self.clearance
+    }
+
+    /// Number of free particles.
+    pub fn free_count(&self) -> usize {
+        self.clearance.iter().filter(|&&c| c > 0.0).count()
     }
 
     /// The shift u the next [`Drift`] measures displacements against: the centre of the last
@@ -408,21 +569,74 @@ impl VerletList {
 /// Particles per partial [`Drift`] in [`VerletList::is_stale`].
 const DRIFT_CHUNK: usize = 4096;
 
+/// Cells searched around a free particle for its clearance: 3 shells reach at least 3 cell
+/// sides, 8 skins with the default skin of 0.4 diameters.
+pub const CLEARANCE_SHELLS: i64 = 3;
+
+/// A free particle's list holds every pair closer than this many skins, so its clearance is at
+/// least that: it may move half of it before the list is stale.
+pub const FREE_SKINS: f64 = 3.0;
+
+/// A loose particle with more than this many particles (not excluded, not already listed)
+/// closer than [`FREE_SKINS`] skins is crowded and stays ordinary: it lies on a fragment, not
+/// in a spray, and listing its pairs would cost more than the rebuilds it saves.
+pub const FREE_COMPANIONS: usize = 3;
+
+/// The least clearance of a free particle, in skins, that [`Drift`]'s proof needs.
+const FREE_CLEARANCE: f64 = 2.0;
+
+/// The union of two sorted lists of distinct pairs with none in common, sorted.
+fn merge_sorted(a: &[(u32, u32)], b: &[(u32, u32)]) -> Vec<(u32, u32)> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] < b[j] {
+            out.push(a[i]);
+            i += 1;
+        } else {
+            out.push(b[j]);
+            j += 1;
+        }
+    }
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
+
+/// The largest f32 not above `c` (> 0, finite): a clearance may only shrink when stored.
+fn round_down(c: f64) -> f32 {
+    let r = c as f32;
+    if f64::from(r) > c { r.next_down() } else { r }
+}
+
 /// Displacements d = x - x_ref since a Verlet build, summarised for the staleness test: their
-/// bounding box and the two largest |d - u| for a shift u.
+/// bounding box, the two largest |d - u| of the ordinary particles for a shift u, and the
+/// largest 2 |d - u| - c of the free ones.
 ///
-/// A pair's distance changes by at most |d_i - u| + |d_j - u| for any common shift u, so the
-/// list is stale once the two largest add up to more than the skin. The test holds for every
-/// u; the centre of the displacements' box makes a rigid translation (the whole sample flying)
-/// free, and the time-step loop uses the previous step's centre, which lets it summarise the
-/// displacements in the same pass that moves the particles. Partial summaries merge with
-/// max/min only, so the result does not depend on how the particles were split.
+/// A pair's distance changes by at most a_i + a_j, a = |d - u|, for any common shift u; a pair
+/// missing from the list is stale once a_i + a_j reaches its gap at the build. Two rules cover
+/// every such pair:
+/// - two ordinary particles: their gap was at least the skin, so the list is stale once the
+///   two largest ordinary a add up to more than the skin;
+/// - a pair missing from the list with a free particle F, whose clearance c_F is at least two
+///   skins (every such gap from F was at least c_F): the list is stale once some 2 a_F exceeds its c_F. Until then, with q
+///   the pair's other end, a_F + a_q <= c_F: if q moved less than F, a_F + a_q <= 2 a_F; if q
+///   is free and moved more, 2 a_q <= c_q and the gap was also at least c_q; if q is ordinary,
+///   a_q <= skin (else the first rule fired), so a_F + a_q <= c_F / 2 + skin <= c_F.
+///
+/// The test holds for every u; the centre of the displacements' box makes a rigid translation
+/// (the whole sample flying) free, and the time-step loop uses the previous step's centre,
+/// which lets it summarise the displacements in the same pass that moves the particles.
+/// Partial summaries merge with max/min only, so the result does not depend on how the
+/// particles were split.
 #[derive(Debug, Clone, Copy)]
 pub struct Drift {
     lo: DVec3,
     hi: DVec3,
-    /// The two largest |d - u|^2, largest first.
+    /// The two largest |d - u|^2 of the ordinary particles, largest first.
     top: (f64, f64),
+    /// max over free particles of 2 a_F - c_F.
+    free: f64,
 }
 
 impl Default for Drift {
@@ -431,17 +645,24 @@ impl Default for Drift {
             lo: DVec3::splat(f64::INFINITY),
             hi: DVec3::splat(f64::NEG_INFINITY),
             top: (0.0, 0.0),
+            free: f64::NEG_INFINITY,
         }
     }
 }
 
 impl Drift {
-    /// Adds one particle's displacement `d`, measured against the shift `u`.
+    /// Adds one particle's displacement `d`, measured against the shift `u`; `clearance` is
+    /// the particle's entry in [`VerletList::clearance`] (0 for an ordinary particle).
     #[inline]
-    pub fn add(&mut self, d: DVec3, u: DVec3) {
+    pub fn add(&mut self, d: DVec3, u: DVec3, clearance: f32) {
         self.lo = self.lo.min(d);
         self.hi = self.hi.max(d);
-        self.push_top((d - u).length_squared());
+        let a2 = (d - u).length_squared();
+        if clearance > 0.0 {
+            self.free = self.free.max(2.0 * a2.sqrt() - f64::from(clearance));
+        } else {
+            self.push_top(a2);
+        }
     }
 
     #[inline]
@@ -460,6 +681,7 @@ impl Drift {
         self.hi = self.hi.max(o.hi);
         self.push_top(o.top.0);
         self.push_top(o.top.1);
+        self.free = self.free.max(o.free);
         self
     }
 
@@ -472,9 +694,11 @@ impl Drift {
         }
     }
 
-    /// True when the two largest |d - u| add up to more than `skin`.
+    /// True when some pair missing from the list may have closed its gap: the two largest
+    /// ordinary |d - u| add up to more than `skin`, or a free particle has moved more than
+    /// half its clearance.
     fn exceeds(&self, skin: f64) -> bool {
-        self.top.0.sqrt() + self.top.1.sqrt() > skin
+        self.top.0.sqrt() + self.top.1.sqrt() > skin || self.free > 0.0
     }
 }
 
@@ -505,6 +729,37 @@ mod tests {
         assert!(moved(&[(3, DVec3::X * 0.2), (4, -DVec3::X * 0.21)]));
     }
 
+    #[test]
+    fn a_free_particle_uses_half_its_clearance() {
+        // A row of particles at spacing 1, and one more particle 4.5 beyond its end.
+        let mut x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
+        x.push(DVec3::new(13.5, 0.0, 0.0));
+        let radius = vec![0.4; 11];
+        let (skin, lone) = (0.3, 10);
+        let list = VerletList::build_with_clearance(&x, &radius, skin, |_, _| false, |p| p == lone);
+        // The row's end is 4.5 - 0.8 = 3.7 away, beyond the search's reach of 3 cells of 1.1:
+        // the clearance is that reach, 3.3 - 0.8.
+        let c = f64::from(list.clearance()[lone]);
+        let reach = 3.0 * (2.0 * 0.4 + skin) - 0.8;
+        assert!((c - reach).abs() < 1e-6, "clearance {c}, reach {reach}");
+        assert_eq!(list.free_count(), 1);
+        let stale = |moves: &[(usize, f64)]| {
+            let mut d = Drift::default();
+            for k in 0..11 {
+                let dx = moves.iter().find(|m| m.0 == k).map_or(0.0, |m| m.1);
+                d.add(DVec3::X * dx, DVec3::ZERO, list.clearance()[k]);
+            }
+            d.exceeds(skin)
+        };
+        // It may close half its clearance (8 skins here), towards the row or away from it, while
+        // the row's particles share the skin; the ordinary rule ignores it.
+        assert!(!stale(&[(lone, -0.49 * c)]));
+        assert!(stale(&[(lone, -0.51 * c)]));
+        assert!(!stale(&[(lone, 0.49 * c)]));
+        assert!(!stale(&[(lone, -0.49 * c), (9, 0.14), (8, -0.14)]));
+        assert!(stale(&[(lone, -0.3 * c), (9, 0.16), (8, -0.16)]));
+    }
+
     /// The time-step loop's form: one drift per step against the previous step's box centre.
     #[test]
     fn observed_drift_lags_the_shift_by_one_step() {
@@ -513,7 +768,7 @@ mod tests {
         let step = |y: &[DVec3], list: &mut VerletList| {
             let mut d = Drift::default();
             for (p, r) in y.iter().zip(list.reference()) {
-                d.add(*p - *r, list.shift());
+                d.add(*p - *r, list.shift(), 0.0);
             }
             list.observe(&d)
         };
@@ -535,6 +790,188 @@ mod tests {
         y[3].x += 0.25;
         y[4].x -= 0.2;
         assert!(step(&y, &mut list));
+    }
+
+    /// A small deterministic generator for the randomized tests.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn neighbourhood_matches_brute_force() {
+        let mut rnd = uniform(7);
+        let n = 400;
+        let pts: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(rnd(), rnd(), rnd()) * 40.0)
+            .collect();
+        let radius: Vec<f64> = (0..n).map(|_| 0.3 + 0.2 * rnd()).collect();
+        let r_max = radius.iter().copied().fold(0.0, f64::max);
+        let cell = 2.0 * r_max + 0.4;
+        let grid = CellGrid::new(&pts, cell);
+        let (near, far) = (0.4, 2.5);
+        let (mut exact, mut bounded, mut listed) = (0, 0, 0);
+        for p in 0..n {
+            // Every third point is "bonded" to p and must be ignored.
+            let skip = |q: usize| (p + q).is_multiple_of(3);
+            let Some(got) = grid.neighbourhood(&pts, &radius, p, r_max, 3, (near, far), 1000, skip)
+            else {
+                panic!("point {p}: more than 1000 in the band");
+            };
+            let others = || (0..n).filter(|&q| q != p && !skip(q));
+            let touch = |q: usize| radius[p] + radius[q];
+            let dist = |q: usize| (pts[q] - pts[p]).length();
+            let mut between: Vec<u32> = others()
+                .filter(|&q| dist(q) >= touch(q) + near && dist(q) < touch(q) + far)
+                .map(|q| q as u32)
+                .collect();
+            let mut got_between = got.between.clone();
+            got_between.sort_unstable();
+            between.sort_unstable();
+            assert_eq!(got_between, between, "point {p}");
+            listed += between.len();
+            let want = others()
+                .filter(|&q| dist(q) >= touch(q) + far)
+                .map(|q| dist(q) - touch(q))
+                .fold(f64::INFINITY, f64::min);
+            let reach = 3.0 * cell - radius[p] - r_max;
+            assert!(
+                got.clearance <= want,
+                "point {p}: {} above {want}",
+                got.clearance
+            );
+            if want <= reach {
+                assert_eq!(got.clearance, want, "point {p}: in range, so exact");
+                exact += 1;
+            } else {
+                assert_eq!(
+                    got.clearance, reach,
+                    "point {p}: out of range, so the bound"
+                );
+                bounded += 1;
+            }
+        }
+        assert!(
+            exact > 100 && bounded > 100 && listed > 50,
+            "{exact} {bounded} {listed}"
+        );
+    }
+
+    /// Free particles on collision courses, with a jittering cluster and with each other: in
+    /// every step the list is not stale, no pair missing from it may touch; and the free rule
+    /// must save rebuilds.
+    #[test]
+    fn free_particles_never_miss_a_contact() {
+        // (rebuilds, free particles seen at rebuilds, pairs checked, closest unlisted gap)
+        let trial = |seed: u64, loose: bool| {
+            let mut rnd = uniform(seed);
+            let rnd_dir = |rnd: &mut dyn FnMut() -> f64| {
+                DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize_or(DVec3::X)
+            };
+            let mut x = Vec::new();
+            for a in 0..3 {
+                for b in 0..3 {
+                    for c in 0..3 {
+                        x.push(DVec3::new(a as f64, b as f64, c as f64));
+                    }
+                }
+            }
+            let cluster = x.len();
+            let mut v = vec![DVec3::ZERO; cluster];
+            let centre = DVec3::ONE;
+            // Two particles aimed at the cluster's centre from 4-9 away, and two aimed at each
+            // other from 2-7 apart, all at 0.05-0.15 per step.
+            for _ in 0..2 {
+                let dir = rnd_dir(&mut rnd);
+                x.push(centre + dir * (4.0 + 5.0 * rnd()));
+                v.push(-dir * (0.05 + 0.1 * rnd()));
+            }
+            let (dir, mid) = (rnd_dir(&mut rnd), centre + rnd_dir(&mut rnd) * 12.0);
+            let half = 1.0 + 2.5 * rnd();
+            x.push(mid + dir * half);
+            v.push(-dir * (0.05 + 0.1 * rnd()));
+            x.push(mid - dir * half);
+            v.push(dir * (0.05 + 0.1 * rnd()));
+            let n = x.len();
+            let radius: Vec<f64> = (0..n).map(|_| 0.4 + 0.07 * rnd()).collect();
+            let skin = 0.3;
+            let x0 = x.clone();
+            // Cluster neighbours are "bonded": out of the list and out of the check.
+            let exclude =
+                |i: usize, j: usize| i < cluster && j < cluster && (x0[i] - x0[j]).length() < 1.5;
+            let build = |x: &[DVec3]| {
+                VerletList::build_with_clearance(x, &radius, skin, exclude, |p| {
+                    loose && p >= cluster
+                })
+            };
+            let mut list = build(&x);
+            let (mut rebuilds, mut free_seen, mut checked) = (0, list.free_count(), 0);
+            let mut closest = f64::INFINITY;
+            for _ in 0..90 {
+                for k in 0..n {
+                    let jitter = if k < cluster { 0.02 } else { 0.0 };
+                    x[k] += v[k] + jitter * DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5);
+                }
+                let mut d = Drift::default();
+                for ((p, r), c) in x.iter().zip(list.reference()).zip(list.clearance()) {
+                    d.add(*p - *r, list.shift(), *c);
+                }
+                if list.observe(&d) {
+                    list = build(&x);
+                    rebuilds += 1;
+                    free_seen += list.free_count();
+                    continue;
+                }
+                let listed: std::collections::HashSet<(u32, u32)> = list
+                    .first
+                    .iter()
+                    .copied()
+                    .zip(list.second.iter().copied())
+                    .collect();
+                for i in 0..n {
+                    for j in i + 1..n {
+                        if !exclude(i, j) && !listed.contains(&(i as u32, j as u32)) {
+                            let gap = (x[j] - x[i]).length() - radius[i] - radius[j];
+                            closest = closest.min(gap);
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+            (rebuilds, free_seen, checked, closest)
+        };
+        let (mut ordinary, mut with_free, mut free_seen, mut checked) = (0, 0, 0, 0);
+        let mut closest = f64::INFINITY;
+        for seed in 0..300 {
+            let (r, none_free, _, gap) = trial(seed, false);
+            assert_eq!(none_free, 0);
+            assert!(
+                gap >= 0.0,
+                "seed {seed}, ordinary: a missed contact, gap {gap}"
+            );
+            ordinary += r;
+            let (r, seen, c, gap) = trial(seed, true);
+            assert!(gap >= 0.0, "seed {seed}, free: a missed contact, gap {gap}");
+            closest = closest.min(gap);
+            (with_free, free_seen, checked) = (with_free + r, free_seen + seen, checked + c);
+        }
+        assert!(
+            free_seen > 300 && checked > 1_000_000,
+            "{free_seen} free, {checked} pairs"
+        );
+        // The free rule lets unlisted pairs come close: the test probes its edge.
+        assert!(closest < 0.05, "closest unlisted gap {closest}");
+        // Every trial's particles end near one another, where none is free; the free rule saves
+        // rebuilds only on the way (it is measured alone in `a_free_particle_uses_half_its_clearance`).
+        assert!(
+            4 * with_free < 3 * ordinary,
+            "rebuilds: {with_free} with free particles, {ordinary} without"
+        );
     }
 
     #[test]

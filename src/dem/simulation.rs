@@ -36,6 +36,11 @@ const PREFETCH_AHEAD: usize = 8;
 /// (compaction moves every bond array; below it, the broken slots cost little).
 const COMPACT_FRACTION: f64 = 0.02;
 
+/// Particles with at most this many intact bonds are made free at a neighbour rebuild
+/// ([`VerletList::build_with_clearance`]): single elements and small clusters, which are what
+/// flies off fast after an impact and would otherwise force a rebuild every few tens of steps.
+const LOOSE_BONDS: u8 = 3;
+
 /// One broken bond.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BreakEvent {
@@ -361,7 +366,11 @@ impl Simulation {
         let dt = self.params.run.time_step_s;
         let p = &mut self.particles;
         let (f, t, inv_mass, inv_inertia) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
-        let (reference, u) = (self.contacts.reference(), self.contacts.shift());
+        let (reference, clearance, u) = (
+            self.contacts.reference(),
+            self.contacts.clearance(),
+            self.contacts.shift(),
+        );
         let parts: Vec<Drift> =
             p.x.par_chunks_mut(CHUNK)
                 .zip(p.q.par_chunks_mut(CHUNK))
@@ -382,7 +391,7 @@ impl Simulation {
                             0.5 * dt,
                         );
                         drift_rotate(&mut x[k], &mut q[k], v[k], w[k], dt);
-                        drift.add(x[k] - reference[a], u);
+                        drift.add(x[k] - reference[a], u, clearance[a]);
                     }
                     drift
                 })
@@ -428,15 +437,27 @@ impl Simulation {
         }
         let mut cursor = offsets.clone();
         let mut partners = vec![0u32; self.bonds.len()];
-        for (&i, &j) in self.bonds.i.iter().zip(&self.bonds.j) {
+        let mut intact = vec![0u8; n];
+        for ((&i, &j), &broken) in self
+            .bonds
+            .i
+            .iter()
+            .zip(&self.bonds.j)
+            .zip(&self.bonds.broken)
+        {
             partners[cursor[i as usize] as usize] = j;
             cursor[i as usize] += 1;
+            if !broken {
+                intact[i as usize] = intact[i as usize].saturating_add(1);
+                intact[j as usize] = intact[j as usize].saturating_add(1);
+            }
         }
-        self.contacts = VerletList::build(
+        self.contacts = VerletList::build_with_clearance(
             &self.particles.x,
             &self.particles.radius,
             self.skin,
             |i, j| partners[offsets[i] as usize..offsets[i + 1] as usize].contains(&(j as u32)),
+            |p| intact[p] <= LOOSE_BONDS,
         );
         self.contact_buffer
             .resize(self.contacts.len(), PairForce::default());
