@@ -143,8 +143,8 @@ pub struct RunParams {
     /// Verlet-list skin as a fraction of the largest particle diameter, dimensionless.
     /// Default 0.4; the list is rebuilt once the two largest displacements since the last
     /// build, relative to the sample's common motion, add up to the skin, or once a free
-    /// particle (an isolated element with at most 3 bonds left) has moved half its own
-    /// clearance, at least 1.5 skins. Results do not depend on it beyond round-off (it moves
+    /// particle (at most 3 intact bonds and at most 3 others within 3 skins, such as an
+    /// ejected element) has moved half its own clearance, at least 1.5 skins. Results do not depend on it beyond round-off (it moves
     /// the rebuilds at which broken bond slots are compacted, and so the order of some sums).
     /// 0.4 keeps the cut, 1.4 d, below the hcp second neighbours at sqrt(2) d, and needs
     /// 35-40% fewer rebuilds than 0.25 in a fragmenting run (BENCHMARKS.md).
