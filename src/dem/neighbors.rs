@@ -473,9 +473,9 @@ impl VerletList {
         let mut clearance = vec![0.0f32; x.len()];
         let mut extra = Vec::new();
         for (&p, n) in loose.iter().zip(&found) {
-            // A crowded particle stays ordinary, and so does one whose clearance the search
-            // could not bring to two skins (only with an unusual cell size); their pairs in
-            // the band stay out of the list, which the ordinary rule covers.
+            // A crowded particle stays ordinary, and its pairs in the band stay out of the list,
+            // as the ordinary rule allows. The search's reach, 3 cells of 2 r_max + skin, makes
+            // every clearance at least 3 skins; the check keeps the proof's 2 explicit.
             let Some(n) = n else { continue };
             let c = round_down(n.clearance);
             if f64::from(c) >= FREE_CLEARANCE * skin {
