@@ -610,20 +610,26 @@ fn undamped_ball_conserves_energy() {
     assert!((halves[0] - halves[1]).abs() < 1e-5, "drift {halves:?}");
 }
 
+/// A 2 mm hcp ball (389 elements, 1902 bonds) fired at `speed` m/s with Table I parameters,
+/// for at most `max_time_s`, thresholds drawn from `seed`.
+fn ball_impact(speed: f64, max_time_s: f64, seed: u64) -> Impact {
+    let mut params = Params::default();
+    params.run.max_time_s = max_time_s;
+    let sample = hcp_ball(2e-3, DVec3::ZERO);
+    Impact::prepare(
+        &sample,
+        &params,
+        ImpactSpeed::Velocity(speed),
+        DQuat::IDENTITY,
+        seed,
+    )
+    .unwrap()
+}
+
 #[test]
 fn impact_with_breaking_and_damping_conserves_energy() {
     // A 2 mm hcp ball (389 elements, 1902 bonds) at 120 m/s, Table I parameters, 1e4 steps.
-    let sample = hcp_ball(2e-3, DVec3::ZERO);
-    let mut params = Params::default();
-    params.run.max_time_s = 1e-4;
-    let mut impact = Impact::prepare(
-        &sample,
-        &params,
-        ImpactSpeed::Velocity(120.0),
-        DQuat::IDENTITY,
-        5,
-    )
-    .unwrap();
+    let mut impact = ball_impact(120.0, 1e-4, 5);
     let k = impact.energy;
     let mut e0 = None;
     let mut worst: f64 = 0.0;
@@ -748,19 +754,10 @@ fn fragmenting_impact_misses_no_contact() {
     // Verlet list treats as free (their own clearance instead of the shared skin); halfway, every
     // velocity is reversed. After every step, every touching pair must be in the list or have a
     // bond slot: brute force over all pairs, 6000 steps (60 us).
-    let sample = hcp_ball(2e-3, DVec3::ZERO);
-    let mut params = Params::default();
-    params.run.max_time_s = 6e-5;
-    let mut impact = Impact::prepare(
-        &sample,
-        &params,
-        ImpactSpeed::Velocity(200.0),
-        DQuat::IDENTITY,
-        3,
-    )
-    .unwrap();
+    let mut impact = ball_impact(200.0, 6e-5, 3);
+    let max_time = impact.sim.params.run.max_time_s;
     let (mut most_free, mut touching, mut steps) = (0, 0, 0);
-    while impact.sim.time < params.run.max_time_s {
+    while impact.sim.time < max_time {
         if steps == 3000 {
             // Send everything back where it came from: the ejecta fly into one another and
             // into the sample, the hard case for the free particles' clearances.
