@@ -295,7 +295,8 @@ impl Simulation {
     ///
     /// 1. [`Self::integrate_first_half`]: half kick with the current forces, drift, rotate;
     /// 2. [`Self::update_neighbors`]: rebuild the Verlet list once two particles may together
-    ///    have used up the skin (tested from stage 1's summary of the displacements);
+    ///    have used up the skin, or a free particle half its clearance (tested from stage 1's
+    ///    summary of the displacements, [`Drift`]);
     /// 3. [`Self::compute_bonds`]: every bond slot into the bond buffer: beam law of intact
     ///    bonds, breaking those that meet the elliptic rule (they exert no force from this step
     ///    on), and the Hertz contact of the slot's two particles;
