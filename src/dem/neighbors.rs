@@ -274,7 +274,7 @@ impl CellGrid {
 }
 
 /// What [`CellGrid::neighbourhood`] found around one point.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Neighbourhood {
     /// The points q whose distance d to p satisfies r_p + r_q + near <= d < r_p + r_q + far,
     /// in the order scanned.
