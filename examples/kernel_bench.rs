@@ -9,9 +9,10 @@
 use std::time::Instant;
 
 use glam::DQuat;
+use glam::DVec3;
 use shatter::dem::Simulation;
-use shatter::dem::bond_stage::BondStage;
-use shatter::dem::incidence::PairForce;
+use shatter::dem::bond_stage::{BondStage, Owned, chunk_bounds};
+use shatter::dem::incidence::EndForce;
 use shatter::params::Params;
 use shatter::sample::crystalline::hcp_sphere;
 
@@ -26,7 +27,10 @@ fn main() {
     let (contact, _) = sim.contact_coefficients();
     let stage = BondStage::new(&sim.particles, &sim.bonds, contact, &params, 1e-8);
     let n = sim.bonds.len();
-    let mut out = vec![PairForce::default(); n];
+    let mut out = vec![EndForce::default(); n];
+    let np = sim.particles.len();
+    let (mut force, mut torque) = (vec![DVec3::ZERO; np], vec![DVec3::ZERO; np]);
+    let bounds = chunk_bounds(&sim.bonds.i, np, 2048);
     let mut times = Vec::with_capacity(reps);
     let mut broke = 0;
     let mut contacts = 0;
@@ -34,8 +38,14 @@ fn main() {
         let t = Instant::now();
         broke = 0;
         contacts = 0;
-        for (c, chunk) in out.chunks_mut(2048).enumerate() {
-            let res = stage.run_chunk(c * 2048, chunk);
+        for w in bounds.windows(2) {
+            let ((s0, p0), (s1, p1)) = (w[0], w[1]);
+            let owned = Owned {
+                first: p0,
+                force: &mut force[p0..p1],
+                torque: &mut torque[p0..p1],
+            };
+            let res = stage.run_chunk(s0, &mut out[s0..s1], owned);
             broke += res.broke.len();
             contacts += res.contacts;
         }

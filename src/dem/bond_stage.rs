@@ -9,6 +9,13 @@
 //! own modules evaluated in lanes. The lane paths (AVX-512, AVX2 with FMA, portable) give
 //! the same bits; they agree with the scalar evaluation to rounding, since only the packs fuse
 //! multiply-adds ([`super::lanes`]).
+//!
+//! Slots are sorted by their first particle i, and a chunk of slots holds every slot of the
+//! particles it owns as first end ([`chunk_bounds`]). The kernel sums each owned particle's
+//! share (force -F_j, torque T_i) in slot order as it goes and writes it to that particle;
+//! only the second end's share goes to the slot's buffer entry ([`EndForce`]), for the gather.
+//! This halves the buffer and the gather's scattered reads against one entry per pair with
+//! both ends' shares.
 
 use glam::{DQuat, DVec3};
 
@@ -16,9 +23,9 @@ use super::beam::{
     BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule, surely_intact,
 };
 use super::hertz::{ContactCoefficients, contact_law};
-use super::incidence::PairForce;
+use super::incidence::EndForce;
 use super::lanes::{F4, Lanes, V3, rotate};
-use super::state::{Bonds, Particles};
+use super::state::{Bonds, Particles, bond_normal};
 use crate::params::Params;
 
 /// What the kernel reads.
@@ -43,6 +50,89 @@ pub struct BondStage<'a> {
     pub tension_only: bool,
     /// Time step (0 when priming the forces): weights the half-step release of broken bonds.
     pub dt: f64,
+}
+
+/// The particles a chunk owns as first ends, and where their summed shares go.
+pub struct Owned<'s> {
+    /// The first owned particle.
+    pub first: usize,
+    /// Force on each owned particle from the chunk's slots, N (one entry per owned particle).
+    pub force: &'s mut [DVec3],
+    /// Torque on each owned particle from the chunk's slots, N m.
+    pub torque: &'s mut [DVec3],
+}
+
+/// Chunk boundaries over slots sorted by first particle `i` (of `n` particles): entries
+/// (first slot, first owned particle), from (0, 0) to (i.len(), n). Chunk c holds slots
+/// `b[c].0..b[c + 1].0` and owns particles `b[c].1..b[c + 1].1`, every one of whose
+/// first-end slots it holds. A chunk ends at the first particle boundary at or after `size`
+/// slots, so the bounds depend on the slots alone, never on the thread count.
+pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
+    debug_assert!(i.windows(2).all(|w| w[0] <= w[1]));
+    let mut bounds = vec![(0, 0)];
+    let mut start = 0;
+    loop {
+        let mut end = start + size.max(1);
+        while end < i.len() && i[end] == i[end - 1] {
+            end += 1;
+        }
+        if end >= i.len() {
+            break;
+        }
+        bounds.push((end, i[end] as usize));
+        start = end;
+    }
+    bounds.push((i.len(), n));
+    bounds
+}
+
+/// The first-end sums of a chunk, added in slot order into the owned particles' entries,
+/// which start at zero. The read-modify-writes of one particle follow each other (its slots
+/// are consecutive), so they stay in the first-level cache, and no branch or call breaks the
+/// kernel's flow.
+///
+/// Measured against two other forms (12.7 mm, one thread, both on the machine at once): a
+/// running sum in registers with a branch and an out-of-line store at each new particle was
+/// 10-20% slower over the whole kernel, because the call spilled every vector register; a
+/// branch-free running sum stored at every slot was 20% slower over the whole step.
+struct FirstEnds<'s> {
+    first: usize,
+    force: &'s mut [DVec3],
+    torque: &'s mut [DVec3],
+}
+
+impl<'s> FirstEnds<'s> {
+    /// Zeros the owned particles' sums. The slices are taken apart from `owned` so that they
+    /// live in registers, and a store through one cannot be taken to move the other.
+    fn new(owned: Owned<'s>) -> Self {
+        let Owned {
+            first,
+            force,
+            torque,
+        } = owned;
+        force.fill(DVec3::ZERO);
+        torque.fill(DVec3::ZERO);
+        Self {
+            first,
+            force,
+            torque,
+        }
+    }
+
+    /// Adds one slot's share to particle `p`.
+    ///
+    /// Callers ensure `p` is an owned particle: `chunk` asserts that every first end of its
+    /// slots lies in the owned range.
+    #[inline(always)]
+    fn add(&mut self, p: usize, force: DVec3, torque: DVec3) {
+        let k = p - self.first;
+        debug_assert!(k < self.force.len() && k < self.torque.len());
+        // SAFETY: k < len, see above.
+        unsafe {
+            *self.force.get_unchecked_mut(k) += force;
+            *self.torque.get_unchecked_mut(k) += torque;
+        }
+    }
 }
 
 /// Sums and events of one chunk of slots.
@@ -84,47 +174,54 @@ impl<'a> BondStage<'a> {
         }
     }
 
-    /// Evaluates slots `first..first + out.len()` into `out`, with the widest SIMD the CPU has.
-    pub fn run_chunk(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
+    /// Evaluates slots `first..first + out.len()`, with the widest SIMD the CPU has: each slot's
+    /// second-end share into `out`, the first-end shares summed into `owned`, whose particles
+    /// must include every first end of these slots (slots sorted by first end, [`chunk_bounds`]).
+    pub fn run_chunk(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512vl")
             {
                 // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(first, out) };
+                return unsafe { self.run_chunk_avx512(first, out, owned) };
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(first, out) };
+                return unsafe { self.run_chunk_avx2(first, out, owned) };
             }
         }
-        self.chunk::<F4>(first, out)
+        self.chunk::<F4>(first, out, owned)
     }
 
     /// AVX2: four lanes in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn run_chunk_avx2(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
-        self.chunk::<super::lanes::F4Avx>(first, out)
+    fn run_chunk_avx2(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
+        self.chunk::<super::lanes::F4Avx>(first, out, owned)
     }
 
     /// AVX-512: eight lanes in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
-    fn run_chunk_avx512(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
-        self.chunk::<super::lanes::F8Avx512>(first, out)
+    fn run_chunk_avx512(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
+        self.chunk::<super::lanes::F8Avx512>(first, out, owned)
     }
 
     /// The portable path, for testing the SIMD ones against.
-    pub fn run_chunk_portable(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
-        self.chunk::<F4>(first, out)
+    pub fn run_chunk_portable(
+        &self,
+        first: usize,
+        out: &mut [EndForce],
+        owned: Owned,
+    ) -> ChunkResult {
+        self.chunk::<F4>(first, out, owned)
     }
 
     #[inline(always)]
-    fn chunk<L: Lanes>(&self, first: usize, out: &mut [PairForce]) -> ChunkResult {
+    fn chunk<L: Lanes>(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
         let mut res = ChunkResult::default();
         let n = out.len();
         // The unchecked loads in `group` rely on these bounds, checked once per chunk.
@@ -142,6 +239,17 @@ impl<'a> BondStage<'a> {
             .zip(&b.j[first..first + n])
             .all(|(&i, &j)| (i as usize) < np && (j as usize) < np);
         assert!(ends_ok, "bond end out of range");
+        let (lo, hi) = (owned.first, owned.first + owned.force.len());
+        let first_ends = &b.i[first..first + n];
+        assert!(
+            owned.torque.len() == owned.force.len()
+                && first_ends.windows(2).all(|w| w[0] <= w[1])
+                && first_ends
+                    .first()
+                    .zip(first_ends.last())
+                    .is_none_or(|(&a, &z)| lo <= a as usize && (z as usize) < hi),
+            "slots not sorted by first end, or a first end outside the owned particles"
+        );
         assert!(
             4 * np < i32::MAX as usize,
             "too many particles for 32-bit gathers"
@@ -149,16 +257,18 @@ impl<'a> BondStage<'a> {
         const _: () =
             assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DQuat>() == 32);
         let mut sums = LaneSums::default();
+        let mut ends = FirstEnds::new(owned);
         let mut k = 0;
         while k < n {
             let valid = (n - k).min(L::N);
             let group = &mut out[k..k + valid];
             // Slot k's contact energy and power go to sums slot k % 8 with any lane width.
             let at_sum = k % LaneSums::WIDTH;
+            let acc = (&mut res, &mut sums, &mut ends);
             if valid == L::N {
-                self.group::<L, true>(first + k, group, &mut res, &mut sums, at_sum);
+                self.group::<L, true>(first + k, group, acc, at_sum);
             } else {
-                self.group::<L, false>(first + k, group, &mut res, &mut sums, at_sum);
+                self.group::<L, false>(first + k, group, acc, at_sum);
             }
             k += L::N;
         }
@@ -174,9 +284,8 @@ impl<'a> BondStage<'a> {
     fn group<L: Lanes, const FULL: bool>(
         &self,
         base: usize,
-        out: &mut [PairForce],
-        res: &mut ChunkResult,
-        sums: &mut LaneSums,
+        out: &mut [EndForce],
+        (res, sums, ends): (&mut ChunkResult, &mut LaneSums, &mut FirstEnds),
         at_sum: usize,
     ) {
         let valid = if FULL { L::N } else { out.len() };
@@ -194,7 +303,7 @@ impl<'a> BondStage<'a> {
         let ii = L::lanes(|l| at(&b.i, s[l]) as usize);
         let jj = L::lanes(|l| at(&b.j, s[l]) as usize);
         let axis = V3::new(load(&b.axis.x), load(&b.axis.y), load(&b.axis.z));
-        let normal = V3::new(load(&b.normal.x), load(&b.normal.y), load(&b.normal.z));
+        let normal = bond_normal(axis);
         // Each end's record offsets, once for all its gathers.
         let (i1, i3, i4) = (L::index(&ii, 1), L::index(&ii, 3), L::index(&ii, 4));
         let (j1, j3, j4) = (L::index(&jj, 1), L::index(&jj, 3), L::index(&jj, 4));
@@ -333,10 +442,11 @@ impl<'a> BondStage<'a> {
             )
         };
         for (l, slot) in out.iter_mut().enumerate() {
-            *slot = PairForce {
-                force_j: force[l],
-                torque: [t_i[l], t_j[l]],
+            *slot = EndForce {
+                force: force[l],
+                torque: t_j[l],
             };
+            ends.add(ii[l], -force[l], t_i[l]);
         }
     }
 }
@@ -450,6 +560,7 @@ mod tests {
 
     use super::*;
     use crate::dem::Simulation;
+    use crate::dem::incidence::PairForce;
     use crate::params::Params;
     use crate::sample::crystalline::hcp_sphere;
 
@@ -465,30 +576,51 @@ mod tests {
         (sim, c)
     }
 
+    /// Runs `run` over slots `0..n` owning every particle; returns the slots' second-end
+    /// shares, the particles' first-end sums and the chunk's result.
+    fn evaluate(
+        n: usize,
+        np: usize,
+        run: impl FnOnce(&mut [EndForce], Owned) -> ChunkResult,
+    ) -> (Vec<EndForce>, Vec<DVec3>, Vec<DVec3>, ChunkResult) {
+        let mut out = vec![EndForce::default(); n];
+        // Stale values in the sums must be overwritten.
+        let (mut force, mut torque) = (vec![DVec3::ONE; np], vec![DVec3::ONE; np]);
+        let owned = Owned {
+            first: 0,
+            force: &mut force,
+            torque: &mut torque,
+        };
+        let res = run(&mut out, owned);
+        (out, force, torque, res)
+    }
+
     #[test]
     fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
         let (sim, c) = scene();
         let p = &sim.particles;
+        let np = p.len();
         for bonded_contacts in [true, false] {
             let mut params = Params::default();
             params.interaction.bonded_contacts = bonded_contacts;
             let stage = BondStage::new(p, &sim.bonds, &c, &params, 1e-8);
             // An odd length exercises the padded last group.
             let n = sim.bonds.len() - 3;
-            let mut fast = vec![PairForce::default(); n];
-            let mut portable = vec![PairForce::default(); n];
-            let rf = stage.run_chunk(0, &mut fast);
-            let rp = stage.run_chunk_portable(0, &mut portable);
+            let (fast, f_fast, t_fast, rf) = evaluate(n, np, |o, w| stage.run_chunk(0, o, w));
+            let (portable, f_port, t_port, rp) =
+                evaluate(n, np, |o, w| stage.run_chunk_portable(0, o, w));
             assert_eq!(fast, portable);
+            assert_eq!((&f_fast, &t_fast), (&f_port, &t_port));
             // The AVX2 path too, where the CPU has it (the dispatcher may have taken AVX-512).
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
-                let mut avx2 = vec![PairForce::default(); n];
                 // SAFETY: AVX2 and FMA are available, checked just above.
-                let ra = unsafe { stage.run_chunk_avx2(0, &mut avx2) };
+                let (avx2, f_avx2, t_avx2, ra) =
+                    evaluate(n, np, |o, w| unsafe { stage.run_chunk_avx2(0, o, w) });
                 assert_eq!(avx2, portable);
+                assert_eq!((&f_avx2, &t_avx2), (&f_port, &t_port));
                 assert_eq!(ra.broke, rp.broke);
                 assert_eq!(ra.released.to_bits(), rp.released.to_bits());
             }
@@ -500,8 +632,11 @@ mod tests {
                 "the scene must exercise contacts and breaks"
             );
 
-            // Against the scalar laws, slot by slot.
+            // Against the scalar laws, slot by slot for the second ends, summed per particle
+            // for the first ends (with the sum of the terms' sizes as the scale).
             let b = &sim.bonds;
+            let mut want_first = vec![(DVec3::ZERO, DVec3::ZERO, 0.0, 0.0); np];
+            let close = |a: DVec3, b: DVec3, scale: f64| (a - b).length() <= 1e-12 * scale + 1e-30;
             for (k, got) in fast.iter().enumerate() {
                 let (i, j) = (b.i[k] as usize, b.j[k] as usize);
                 let g = b.geometry(k, &p.x, &p.q);
@@ -525,21 +660,46 @@ mod tests {
                     want.torque[0] += r.torque_i;
                     want.torque[1] += r.torque_j;
                 }
-                let close = |a: DVec3, b: DVec3| {
-                    (a - b).length() <= 1e-12 * (a.length() + b.length() + 1e-30)
-                };
+                let scale = |a: DVec3, b: DVec3| a.length() + b.length();
                 assert!(
-                    close(got.force_j, want.force_j),
-                    "slot {k}: {:?} vs {:?}",
-                    fast[k],
-                    want
+                    close(got.force, want.force_j, scale(got.force, want.force_j)),
+                    "slot {k}: {got:?} vs {want:?}"
                 );
                 assert!(
-                    close(fast[k].torque[0], want.torque[0])
-                        && close(fast[k].torque[1], want.torque[1]),
+                    close(
+                        got.torque,
+                        want.torque[1],
+                        scale(got.torque, want.torque[1])
+                    ),
                     "slot {k}"
+                );
+                let w = &mut want_first[i];
+                w.0 -= want.force_j;
+                w.1 += want.torque[0];
+                w.2 += want.force_j.length();
+                w.3 += want.torque[0].length();
+            }
+            for (a, &(f, t, fs, ts)) in want_first.iter().enumerate() {
+                assert!(
+                    close(f_fast[a], f, fs),
+                    "particle {a}: {} vs {f}",
+                    f_fast[a]
+                );
+                assert!(
+                    close(t_fast[a], t, ts),
+                    "particle {a}: {} vs {t}",
+                    t_fast[a]
                 );
             }
         }
+    }
+
+    #[test]
+    fn chunks_own_whole_runs_of_first_ends() {
+        //  slot:   0  1  2  3  4  5  6  7
+        let i = [1, 1, 1, 2, 4, 4, 4, 6];
+        assert_eq!(chunk_bounds(&i, 8, 2), vec![(0, 0), (3, 2), (7, 6), (8, 8)]);
+        assert_eq!(chunk_bounds(&i, 8, 100), vec![(0, 0), (8, 8)]);
+        assert_eq!(chunk_bounds(&[], 5, 4), vec![(0, 0), (0, 5)]);
     }
 }

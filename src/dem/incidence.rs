@@ -3,6 +3,11 @@
 //! Pair laws write their force and torques into one buffer slot per pair, in parallel and
 //! without conflicts; each particle then sums the slots of its own pairs in a fixed order. The
 //! result is independent of the thread count (no float reduction in scheduling order).
+//!
+//! Two layouts: [`Incidence`] lists both ends of every pair ([`PairForce`] slots, for the
+//! Verlet contacts); [`SecondEnds`] lists only the second end of each bond ([`EndForce`]
+//! slots), because the bond kernel sums each particle's first-end bonds itself, in slot order
+//! ([`super::bond_stage`]), and leaves only the second ends to gather.
 
 use glam::DVec3;
 
@@ -13,6 +18,16 @@ pub struct PairForce {
     pub force_j: DVec3,
     /// Torques on the first (i) and second (j) particle, N m.
     pub torque: [DVec3; 2],
+}
+
+/// The force and torque a bond exerts on its second particle j; its first particle's share is
+/// summed by the bond kernel.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EndForce {
+    /// Force on j, N.
+    pub force: DVec3,
+    /// Torque on j, N m.
+    pub torque: DVec3,
 }
 
 /// Sign of the pair force on each end: -1 on i, +1 on j.
@@ -29,24 +44,15 @@ pub struct Incidence {
 impl Incidence {
     /// Builds the lists for `n` particles from the pairs' end indices (counting sort, O(n + pairs)).
     pub fn build(n: usize, first: &[u32], second: &[u32]) -> Self {
-        let mut counts = vec![0u32; n + 1];
-        for (&a, &b) in first.iter().zip(second) {
-            counts[a as usize + 1] += 1;
-            counts[b as usize + 1] += 1;
-        }
-        for k in 0..n {
-            counts[k + 1] += counts[k];
-        }
-        let offsets = counts.clone();
-        let mut cursor = counts;
-        let mut entries = vec![0u32; 2 * first.len()];
-        for (k, (&a, &b)) in first.iter().zip(second).enumerate() {
-            let k = k as u32;
-            entries[cursor[a as usize] as usize] = k << 1;
-            cursor[a as usize] += 1;
-            entries[cursor[b as usize] as usize] = (k << 1) | 1;
-            cursor[b as usize] += 1;
-        }
+        let ends = first
+            .iter()
+            .zip(second)
+            .enumerate()
+            .flat_map(|(k, (&a, &b))| {
+                let k = k as u32;
+                [(a, k << 1), (b, (k << 1) | 1)]
+            });
+        let (offsets, entries) = csr(n, 2 * first.len(), ends);
         Self { offsets, entries }
     }
 
@@ -56,26 +62,15 @@ impl Incidence {
     /// changes no value.
     #[inline]
     pub fn prefetch(&self, p: usize, buffer: &[PairForce]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            let (Some(&lo), Some(&hi)) = (self.offsets.get(p), self.offsets.get(p + 1)) else {
-                return;
-            };
-            for &e in &self.entries[lo as usize..hi as usize] {
-                if let Some(slot) = buffer.get((e >> 1) as usize) {
-                    let at = (slot as *const PairForce).cast::<i8>();
-                    // SAFETY: a prefetch never faults and reads nothing into the program; the
-                    // address is that of a live slot. A slot (72 bytes) may span two lines.
-                    unsafe {
-                        _mm_prefetch::<_MM_HINT_T0>(at);
-                        _mm_prefetch::<_MM_HINT_T0>(at.add(64));
-                    }
-                }
+        let (Some(&lo), Some(&hi)) = (self.offsets.get(p), self.offsets.get(p + 1)) else {
+            return;
+        };
+        for &e in &self.entries[lo as usize..hi as usize] {
+            if let Some(slot) = buffer.get((e >> 1) as usize) {
+                // A slot (72 bytes) spans two lines: its first and last bytes name both.
+                prefetch_bytes(slot, std::mem::size_of::<PairForce>());
             }
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = (p, buffer);
     }
 
     /// Number of pairs particle `p` belongs to.
@@ -96,6 +91,92 @@ impl Incidence {
         }
         (f, t)
     }
+}
+
+/// For every particle, the bond slots whose second end it is, in ascending slot order.
+#[derive(Debug, Clone, Default)]
+pub struct SecondEnds {
+    offsets: Vec<u32>,
+    slots: Vec<u32>,
+}
+
+impl SecondEnds {
+    /// Builds the lists for `n` particles from the slots' second ends (counting sort).
+    pub fn build(n: usize, second: &[u32]) -> Self {
+        let ends = second.iter().enumerate().map(|(k, &b)| (b, k as u32));
+        let (offsets, slots) = csr(n, second.len(), ends);
+        Self { offsets, slots }
+    }
+
+    /// As [`Incidence::prefetch`], for the slots of particle `p`.
+    #[inline]
+    pub fn prefetch(&self, p: usize, buffer: &[EndForce]) {
+        let (Some(&lo), Some(&hi)) = (self.offsets.get(p), self.offsets.get(p + 1)) else {
+            return;
+        };
+        for &k in &self.slots[lo as usize..hi as usize] {
+            if let Some(slot) = buffer.get(k as usize) {
+                // A slot (48 bytes) may span two lines: its first and last bytes name both.
+                prefetch_bytes(slot, std::mem::size_of::<EndForce>());
+            }
+        }
+    }
+
+    /// `start` (the particle's first-end sums) plus the force and torque of its second-end
+    /// slots, added in slot order.
+    #[inline]
+    pub fn gather(&self, p: usize, buffer: &[EndForce], start: (DVec3, DVec3)) -> (DVec3, DVec3) {
+        let (mut f, mut t) = start;
+        for &k in &self.slots[self.offsets[p] as usize..self.offsets[p + 1] as usize] {
+            let e = &buffer[k as usize];
+            f += e.force;
+            t += e.torque;
+        }
+        (f, t)
+    }
+}
+
+/// Offsets and entries of a CSR list over `n` particles from `(particle, entry)` items
+/// (`total` of them), each particle's entries in the items' order.
+fn csr(
+    n: usize,
+    total: usize,
+    items: impl Iterator<Item = (u32, u32)> + Clone,
+) -> (Vec<u32>, Vec<u32>) {
+    let mut counts = vec![0u32; n + 1];
+    for (a, _) in items.clone() {
+        counts[a as usize + 1] += 1;
+    }
+    for k in 0..n {
+        counts[k + 1] += counts[k];
+    }
+    let offsets = counts.clone();
+    let mut cursor = counts;
+    let mut entries = vec![0u32; total];
+    for (a, e) in items {
+        entries[cursor[a as usize] as usize] = e;
+        cursor[a as usize] += 1;
+    }
+    (offsets, entries)
+}
+
+/// Asks the CPU to start loading the `len` bytes at `at` into cache. A hint only: it never
+/// faults and changes no value.
+#[inline(always)]
+fn prefetch_bytes<T>(at: &T, len: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let at = (at as *const T).cast::<i8>();
+        // SAFETY: a prefetch reads nothing into the program and never faults; both addresses
+        // lie within the referenced value.
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>(at);
+            _mm_prefetch::<_MM_HINT_T0>(at.wrapping_add(len - 1));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (at, len);
 }
 
 #[cfg(test)]
@@ -121,5 +202,35 @@ mod tests {
             (DVec3::X - DVec3::Y, DVec3::Z + DVec3::X)
         );
         assert_eq!(inc.gather(2, &buf), (DVec3::Y, DVec3::Z));
+    }
+
+    #[test]
+    fn second_ends_add_their_slots_to_the_start_in_slot_order() {
+        // Slots 0 (0-1), 1 (1-2), 2 (0-2): particle 2 is the second end of slots 1 and 2.
+        let ends = SecondEnds::build(3, &[1, 2, 2]);
+        let buf = [
+            EndForce {
+                force: DVec3::X,
+                torque: DVec3::Y,
+            },
+            EndForce {
+                force: DVec3::Y,
+                torque: DVec3::Z,
+            },
+            EndForce {
+                force: DVec3::Z,
+                torque: DVec3::X,
+            },
+        ];
+        let start = (DVec3::splat(10.0), DVec3::splat(20.0));
+        assert_eq!(ends.gather(0, &buf, start), start);
+        assert_eq!(
+            ends.gather(1, &buf, start),
+            (start.0 + DVec3::X, start.1 + DVec3::Y)
+        );
+        assert_eq!(
+            ends.gather(2, &buf, start),
+            (start.0 + DVec3::Y + DVec3::Z, start.1 + DVec3::Z + DVec3::X)
+        );
     }
 }

@@ -41,6 +41,8 @@ pub trait Real:
     fn all_positive(self) -> bool;
     /// `self * a + b`: fused, with one rounding, in the packs; two roundings in `f64`.
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// 1 with the sign bit of `self` (`f64::signum` for every number, -0 and +0 included).
+    fn sign(self) -> Self;
 }
 
 impl Real for f64 {
@@ -75,6 +77,10 @@ impl Real for f64 {
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
         self * a + b
+    }
+    #[inline(always)]
+    fn sign(self) -> Self {
+        1f64.copysign(self)
     }
 }
 
@@ -180,6 +186,10 @@ impl Real for F4 {
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
         F4(lanes(|l| self.0[l].mul_add(a.0[l], b.0[l])))
+    }
+    #[inline(always)]
+    fn sign(self) -> Self {
+        F4(lanes(|l| self.0[l].sign()))
     }
 }
 
@@ -505,6 +515,14 @@ mod avx {
             // SAFETY: F4Avx is only used in functions compiled with AVX2 and FMA enabled.
             F4Avx(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
         }
+        #[inline(always)]
+        fn sign(self) -> Self {
+            // SAFETY: as above. The sign bit of `self` or'ed into 1.0, as `copysign` does.
+            F4Avx(unsafe {
+                let bit = _mm256_and_pd(self.0, _mm256_set1_pd(-0.0));
+                _mm256_or_pd(bit, _mm256_set1_pd(1.0))
+            })
+        }
     }
 
     impl Lanes for F4Avx {
@@ -632,6 +650,19 @@ mod avx {
             // SAFETY: as above (AVX-512 F has the fused multiply-add).
             F8Avx512(unsafe { _mm512_fmadd_pd(self.0, a.0, b.0) })
         }
+        #[inline(always)]
+        fn sign(self) -> Self {
+            // SAFETY: as above. The sign bit of `self` or'ed into 1.0, as `copysign` does
+            // (integer logic: the f64 AND and OR need AVX-512 DQ).
+            F8Avx512(unsafe {
+                let bits = _mm512_castpd_si512(self.0);
+                let bit = _mm512_and_si512(bits, _mm512_set1_epi64(i64::MIN));
+                _mm512_castsi512_pd(_mm512_or_si512(
+                    bit,
+                    _mm512_castpd_si512(_mm512_set1_pd(1.0)),
+                ))
+            })
+        }
     }
 
     impl Lanes for F8Avx512 {
@@ -705,6 +736,11 @@ mod tests {
         assert!(!F4([1.0, f64::NAN, 1.0, 3.0]).all_positive());
         assert!(F4([-1.0, -2.0, 0.5, f64::NAN]).any_positive());
         assert!(!F4([-1.0, 0.0, -0.0, f64::NAN]).any_positive());
+        let signs = F4([-0.0, 0.0, -3.0, 1e-300]).sign().0;
+        assert_eq!(signs, [-1.0, 1.0, -1.0, 1.0]);
+        for x in [-0.0, 0.0, -3.0, 1e-300, 7.0] {
+            assert_eq!(Real::sign(x), f64::signum(x));
+        }
         let u: V3<F4> = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
         let w: V3<F4> = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
         let (uu, ww, cc) = (u.unpack(), w.unpack(), u.cross(w).unpack());

@@ -12,9 +12,9 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::beam::{BeamStiffness, BreakMode, beam_bond};
-use super::bond_stage::{BondStage, ChunkResult};
+use super::bond_stage::{BondStage, ChunkResult, Owned, chunk_bounds};
 use super::hertz::{Body, ContactCoefficients, hertz_contact};
-use super::incidence::{Incidence, PairForce};
+use super::incidence::{EndForce, PairForce, SecondEnds};
 use super::integrator::{drift_rotate, half_kick};
 use super::neighbors::{Drift, VerletList};
 use super::plate::plate_contact;
@@ -141,8 +141,12 @@ pub struct Simulation {
     pub n_bonds_initial: usize,
     /// Time spent per stage.
     pub timers: StageTimes,
-    bond_incidence: Incidence,
-    bond_buffer: Vec<PairForce>,
+    /// Each particle's second-end bond slots.
+    bond_incidence: SecondEnds,
+    /// Each bond slot's share on its second particle (the first's is summed by the kernel).
+    bond_buffer: Vec<EndForce>,
+    /// The bond stage's chunks ([`chunk_bounds`]).
+    bond_chunks: Vec<(usize, usize)>,
     contact_buffer: Vec<PairForce>,
     particle_coeff: ContactCoefficients,
     plate_coeff: ContactCoefficients,
@@ -168,8 +172,13 @@ impl Simulation {
         });
         let class: Vec<usize> = sample.bonds.iter().map(|b| b.label as usize).collect();
         let thresholds = draw_thresholds_by_class(&laws, &class, seed)?;
+        // Slots in ascending (i, j), as the bond kernel's first-end sums need; each keeps its
+        // sample index and the threshold drawn for it.
+        let mut order: Vec<usize> = (0..sample.bonds.len()).collect();
+        order.sort_unstable_by_key(|&k| (sample.bonds[k].i, sample.bonds[k].j));
         let mut bonds = Bonds::default();
-        for (k, (b, th)) in sample.bonds.iter().zip(thresholds).enumerate() {
+        for k in order {
+            let (b, th) = (&sample.bonds[k], thresholds[k]);
             let chord = sample.position[b.j as usize] - sample.position[b.i as usize];
             let l0 = sample.rest_length(b);
             if !(l0 > 0.0 && chord.length() > 0.0) {
@@ -208,12 +217,13 @@ impl Simulation {
             it.friction,
         );
         let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
-        let bond_incidence = Incidence::build(particles.len(), &bonds.i, &bonds.j);
+        let bond_incidence = SecondEnds::build(particles.len(), &bonds.j);
         let mut sim = Self {
             params: params.clone(),
             n_bonds_initial: bonds.len(),
             timers: StageTimes::default(),
-            bond_buffer: vec![PairForce::default(); bonds.len()],
+            bond_buffer: vec![EndForce::default(); bonds.len()],
+            bond_chunks: chunk_bounds(&bonds.i, particles.len(), CHUNK),
             particles,
             bonds,
             contacts: VerletList::default(),
@@ -423,8 +433,9 @@ impl Simulation {
         let broken = self.bonds.broken.iter().filter(|&&b| b).count();
         if broken as f64 > COMPACT_FRACTION * self.bonds.len() as f64 {
             self.bonds.compact();
-            self.bond_incidence =
-                Incidence::build(self.particles.len(), &self.bonds.i, &self.bonds.j);
+            let n = self.particles.len();
+            self.bond_incidence = SecondEnds::build(n, &self.bonds.j);
+            self.bond_chunks = chunk_bounds(&self.bonds.i, n, CHUNK);
             self.bond_buffer.truncate(self.bonds.len());
         }
         // Each slot's second particle, listed under its first (pairs come with i < j).
@@ -474,6 +485,12 @@ impl Simulation {
     /// with the half-step velocities (first order in dt), which keeps the energy balance closed
     /// while bonds break. `dt` is 0 when priming the forces at t = 0.
     fn compute_bonds(&mut self, dt: f64) -> (f64, f64, f64, usize) {
+        // The first-end sums go straight to the particles' force and torque, whose values of
+        // the last step stage 1 has used; the gather (stage 5) adds the rest.
+        let (mut force, mut torque) = (
+            std::mem::take(&mut self.particles.f),
+            std::mem::take(&mut self.particles.t),
+        );
         let stage = BondStage::new(
             &self.particles,
             &self.bonds,
@@ -481,12 +498,29 @@ impl Simulation {
             &self.params,
             dt,
         );
-        let parts: Vec<ChunkResult> = self
-            .bond_buffer
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .map(|(c, out)| stage.run_chunk(c * CHUNK, out))
+        let mut units = Vec::with_capacity(self.bond_chunks.len());
+        let (mut out, mut f, mut t) = (&mut self.bond_buffer[..], &mut force[..], &mut torque[..]);
+        for w in self.bond_chunks.windows(2) {
+            let (slots, owned) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+            let (o, o_rest) = std::mem::take(&mut out).split_at_mut(slots);
+            let (fo, f_rest) = std::mem::take(&mut f).split_at_mut(owned);
+            let (to, t_rest) = std::mem::take(&mut t).split_at_mut(owned);
+            (out, f, t) = (o_rest, f_rest, t_rest);
+            units.push((w[0], o, fo, to));
+        }
+        let parts: Vec<ChunkResult> = units
+            .into_par_iter()
+            .map(|((first, p), out, force, torque)| {
+                let owned = Owned {
+                    first: p,
+                    force,
+                    torque,
+                };
+                stage.run_chunk(first, out, owned)
+            })
             .collect();
+        self.particles.f = force;
+        self.particles.t = torque;
         let (mut released, mut energy, mut power, mut count) = (0.0, 0.0, 0.0, 0);
         for part in parts {
             released += part.released;
@@ -579,7 +613,8 @@ impl Simulation {
                         let a = c * CHUNK + k;
                         bond_inc.prefetch(a + PREFETCH_AHEAD, bond_buf);
                         contact_inc.prefetch(a + PREFETCH_AHEAD, contact_buf);
-                        let (fb, tb) = bond_inc.gather(a, bond_buf);
+                        // f and t hold the first-end bond sums of stage 3.
+                        let (fb, tb) = bond_inc.gather(a, bond_buf, (f[k], t[k]));
                         let (fc, tc) = contact_inc.gather(a, contact_buf);
                         let (mut fa, mut ta) = (fb + fc, tb + tc);
                         let body = Body {

@@ -3,7 +3,7 @@
 use glam::{DQuat, DVec3};
 
 use super::beam::{BeamGeometry, BeamStiffness};
-use super::lanes::{V3, rotate};
+use super::lanes::{Real, V3, rotate};
 use crate::sample::{BondLabel, Sample, sphere_mass};
 
 /// Particle state. Orientations start at the identity, so body and world frames coincide at t = 0.
@@ -91,10 +91,24 @@ impl Particles {
     }
 }
 
+/// The y axis of a bond's reference frame from its x axis (unit): glam's
+/// `DVec3::any_orthonormal_vector` (Duff et al., "Building an orthonormal basis, revisited",
+/// 2017), written for lanes with the same operations in the same order, unfused, so it gives
+/// the same bits. The step kernel computes it rather than streaming three more numbers per
+/// bond.
+#[inline(always)]
+pub fn bond_normal<T: Real>(axis: V3<T>) -> V3<T> {
+    let sign = axis.z.sign();
+    let a = -T::splat(1.0) / (sign + axis.z);
+    let b = axis.x * axis.y * a;
+    V3::new(b, sign + axis.y * axis.y * a, -axis.y)
+}
+
 /// Intact bonds, compacted from time to time; `id` maps a slot to the sample's bond index.
 ///
-/// Each bond stores its reference frame (x axis `axis`, y axis `normal`) once: all particles
-/// start at the identity orientation, so the frame is the same in both ends' body frames.
+/// Each bond stores its reference frame's x axis `axis` once, and its y axis is
+/// [`bond_normal`] of it: all particles start at the identity orientation, so the frame is the
+/// same in both ends' body frames.
 /// Every per-bond quantity the step kernel reads is its own `f64` array (vectors by
 /// component), so a group of consecutive slots loads with one vector load per quantity.
 #[derive(Debug, Clone, Default)]
@@ -117,8 +131,6 @@ pub struct Bonds {
     pub torsion: Vec<f64>,
     /// Bond x axis in the body frames, unit.
     pub axis: Soa3,
-    /// Bond y axis in the body frames, unit.
-    pub normal: Soa3,
     /// Strain threshold eps_th.
     pub strain_threshold: Vec<f64>,
     /// Bending threshold theta_th, rad.
@@ -195,7 +207,6 @@ impl Bonds {
         .iter()
         .all(|&m| m == n)
             && self.axis.has_len(n)
-            && self.normal.has_len(n)
     }
 
     /// Stiffness coefficients of slot `k`.
@@ -231,7 +242,6 @@ impl Bonds {
         self.bending.push(stiffness.bending);
         self.torsion.push(stiffness.torsion);
         self.axis.push(axis);
-        self.normal.push(axis.any_orthonormal_vector());
         self.strain_threshold.push(thresholds.0);
         self.bending_threshold.push(thresholds.1);
         self.label.push(label);
@@ -244,13 +254,20 @@ impl Bonds {
         let (i, j) = (self.i[b] as usize, self.j[b] as usize);
         let turn =
             |q: DQuat, v: DVec3| -> DVec3 { rotate(V3::new(q.x, q.y, q.z), q.w, v.into()).into() };
+        let (axis, normal) = (self.axis.get(b), self.normal(b));
         BeamGeometry {
             chord: x[j] - x[i],
-            e_i: turn(q[i], self.axis.get(b)),
-            y_i: turn(q[i], self.normal.get(b)),
-            e_j: turn(q[j], self.axis.get(b)),
-            y_j: turn(q[j], self.normal.get(b)),
+            e_i: turn(q[i], axis),
+            y_i: turn(q[i], normal),
+            e_j: turn(q[j], axis),
+            y_j: turn(q[j], normal),
         }
+    }
+
+    /// The y axis of slot `b`'s frame ([`bond_normal`]).
+    #[inline]
+    pub fn normal(&self, b: usize) -> DVec3 {
+        bond_normal(V3::from(self.axis.get(b))).into()
     }
 
     /// Removes broken slots, keeping the order of the rest. Returns how many were removed.
@@ -266,7 +283,6 @@ impl Bonds {
         retain(&mut self.bending, &keep);
         retain(&mut self.torsion, &keep);
         self.axis.retain(&keep);
-        self.normal.retain(&keep);
         retain(&mut self.strain_threshold, &keep);
         retain(&mut self.bending_threshold, &keep);
         retain(&mut self.label, &keep);
@@ -278,4 +294,40 @@ impl Bonds {
 fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
     let mut k = keep.iter();
     v.retain(|_| *k.next().unwrap());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::lanes::F4;
+
+    #[test]
+    fn bond_normal_is_glams_orthonormal_vector_bit_for_bit() {
+        let axes = [
+            DVec3::X,
+            DVec3::NEG_Z,
+            DVec3::new(0.5, 0.75f64.sqrt(), 0.0),
+            DVec3::new(0.5, -(0.75f64.sqrt()), -0.0),
+            DVec3::new(1.0, -2.0, 3.0).normalize(),
+            DVec3::new(-0.3, 0.1, -0.9).normalize(),
+        ];
+        for a in axes {
+            let n: DVec3 = bond_normal(V3::from(a)).into();
+            let want = a.any_orthonormal_vector();
+            assert_eq!(
+                n.to_array().map(f64::to_bits),
+                want.to_array().map(f64::to_bits)
+            );
+            assert!(
+                n.dot(a).abs() < 1e-15 && (n.length() - 1.0).abs() < 1e-15,
+                "{a}"
+            );
+        }
+        // In lanes too.
+        let packed: V3<F4> = V3::pack([axes[0], axes[2], axes[3], axes[4]]);
+        let lanes = bond_normal(packed).unpack();
+        for (k, a) in [axes[0], axes[2], axes[3], axes[4]].into_iter().enumerate() {
+            assert_eq!(lanes[k], a.any_orthonormal_vector());
+        }
+    }
 }
