@@ -2,9 +2,10 @@
 //!
 //! [`Simulation::step`] is the whole pipeline of one time step, stage by stage. Each stage is a
 //! method that loops over particles, bonds or contact pairs in parallel (rayon) in fixed-size
-//! chunks; pair forces go to per-pair buffers and are gathered per particle in a fixed order,
-//! and every sum is formed chunk by chunk in index order, so results are bit-identical for any
-//! thread count.
+//! chunks; pair forces go to per-pair buffers and are gathered per particle in a fixed order
+//! (a bond's first-end share is summed by the bond stage itself, in slot order, over chunks
+//! that own whole particles), and every sum is formed chunk by chunk in index order, so
+//! results are bit-identical for any thread count.
 
 use std::time::Instant;
 
@@ -307,12 +308,14 @@ impl Simulation {
     /// 2. [`Self::update_neighbors`]: rebuild the Verlet list once two particles may together
     ///    have used up the skin, or a free particle half its clearance (tested from stage 1's
     ///    summary of the displacements, [`Drift`]);
-    /// 3. [`Self::compute_bonds`]: every bond slot into the bond buffer: beam law of intact
-    ///    bonds, breaking those that meet the elliptic rule (they exert no force from this step
-    ///    on), and the Hertz contact of the slot's two particles;
+    /// 3. [`Self::compute_bonds`]: every bond slot: beam law of intact bonds, breaking those
+    ///    that meet the elliptic rule (they exert no force from this step on), and the Hertz
+    ///    contact of the slot's two particles; the first end's share is summed into its
+    ///    particle's force and torque, the second end's goes to the bond buffer;
     /// 4. [`Self::compute_contacts`]: Hertz law of every Verlet candidate (pairs without an
     ///    intact bond) into the contact buffer;
-    /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds, contacts and plate, second half kick;
+    /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds (the first-end sum plus the
+    ///    second-end slots), contacts and plate, second half kick;
     /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at a later rebuild).
     pub fn step(&mut self) {
         let dt = self.params.run.time_step_s;
