@@ -91,10 +91,11 @@ pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
 /// are consecutive), so they stay in the first-level cache, and no branch or call breaks the
 /// kernel's flow.
 ///
-/// Measured against two other forms (12.7 mm, one thread, both on the machine at once): a
-/// running sum in registers with a branch and an out-of-line store at each new particle was
-/// 10-20% slower over the whole kernel, because the call spilled every vector register; a
-/// branch-free running sum stored at every slot was 20% slower over the whole step.
+/// Measured against two other forms (`shatter bench`, 12.7 mm, one thread): a running sum in
+/// registers with a branch and an out-of-line store at each new particle made the bond stage
+/// 10-20% slower (alternating runs), because the call spilled every vector register; a
+/// branch-free running sum stored at every slot made the whole step 20% slower (both builds
+/// run at once, one per core).
 struct FirstEnds<'s> {
     first: usize,
     force: &'s mut [DVec3],
