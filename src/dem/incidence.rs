@@ -62,15 +62,9 @@ impl Incidence {
     /// changes no value.
     #[inline]
     pub fn prefetch(&self, p: usize, buffer: &[PairForce]) {
-        let (Some(&lo), Some(&hi)) = (self.offsets.get(p), self.offsets.get(p + 1)) else {
-            return;
-        };
-        for &e in &self.entries[lo as usize..hi as usize] {
-            if let Some(slot) = buffer.get((e >> 1) as usize) {
-                // A slot (72 bytes) spans two lines: its first and last bytes name both.
-                prefetch_bytes(slot, std::mem::size_of::<PairForce>());
-            }
-        }
+        prefetch_row(&self.offsets, &self.entries, p, buffer, |e| {
+            (e >> 1) as usize
+        });
     }
 
     /// Number of pairs particle `p` belongs to.
@@ -111,15 +105,7 @@ impl SecondEnds {
     /// As [`Incidence::prefetch`], for the slots of particle `p`.
     #[inline]
     pub fn prefetch(&self, p: usize, buffer: &[EndForce]) {
-        let (Some(&lo), Some(&hi)) = (self.offsets.get(p), self.offsets.get(p + 1)) else {
-            return;
-        };
-        for &k in &self.slots[lo as usize..hi as usize] {
-            if let Some(slot) = buffer.get(k as usize) {
-                // A slot (48 bytes) may span two lines: its first and last bytes name both.
-                prefetch_bytes(slot, std::mem::size_of::<EndForce>());
-            }
-        }
+        prefetch_row(&self.offsets, &self.slots, p, buffer, |k| k as usize);
     }
 
     /// `start` (the particle's first-end sums) plus the force and torque of its second-end
@@ -158,6 +144,27 @@ fn csr(
         cursor[a as usize] += 1;
     }
     (offsets, entries)
+}
+
+/// Prefetches the buffer slots that particle `p`'s CSR row names (`slot_of` maps an entry
+/// to its slot); out-of-range particles and slots are skipped. A slot may span two cache
+/// lines, so its first and last bytes are both named.
+#[inline(always)]
+fn prefetch_row<T>(
+    offsets: &[u32],
+    entries: &[u32],
+    p: usize,
+    buffer: &[T],
+    slot_of: impl Fn(u32) -> usize,
+) {
+    let (Some(&lo), Some(&hi)) = (offsets.get(p), offsets.get(p + 1)) else {
+        return;
+    };
+    for &e in &entries[lo as usize..hi as usize] {
+        if let Some(slot) = buffer.get(slot_of(e)) {
+            prefetch_bytes(slot, std::mem::size_of::<T>());
+        }
+    }
 }
 
 /// Asks the CPU to start loading the `len` bytes at `at` into cache. A hint only: it never
