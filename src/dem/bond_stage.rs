@@ -120,17 +120,19 @@ impl<'s> FirstEnds<'s> {
         }
     }
 
-    /// Adds one slot's share to particle `p`.
+    /// Adds one slot's share to particle `p`: torque `torque`, and the force opposite to
+    /// `force_j`, the force on the second end (subtracting it gives the bits of adding its
+    /// negative, without the negation).
     ///
     /// Callers ensure `p` is an owned particle: `chunk` asserts that every first end of its
     /// slots lies in the owned range.
     #[inline(always)]
-    fn add(&mut self, p: usize, force: DVec3, torque: DVec3) {
+    fn add(&mut self, p: usize, force_j: DVec3, torque: DVec3) {
         let k = p - self.first;
         debug_assert!(k < self.force.len() && k < self.torque.len());
         // SAFETY: k < len, see above.
         unsafe {
-            *self.force.get_unchecked_mut(k) += force;
+            *self.force.get_unchecked_mut(k) -= force_j;
             *self.torque.get_unchecked_mut(k) += torque;
         }
     }
@@ -235,16 +237,23 @@ impl<'a> BondStage<'a> {
                 && self.q.len() == np
                 && self.radius.len() == np
         );
-        let ends_ok = b.i[first..first + n]
+        // Both checks walk every slot of the chunk, so they are folds without an early exit,
+        // which the compiler turns into vector max and compare: as `all` with its exit at the
+        // first failure they cost 5% of the kernel's time.
+        let (first_ends, second_ends) = (&b.i[first..first + n], &b.j[first..first + n]);
+        let last_end = first_ends
             .iter()
-            .zip(&b.j[first..first + n])
-            .all(|(&i, &j)| (i as usize) < np && (j as usize) < np);
-        assert!(ends_ok, "bond end out of range");
+            .zip(second_ends)
+            .fold(0, |m, (&i, &j)| m.max(i).max(j));
+        assert!(n == 0 || (last_end as usize) < np, "bond end out of range");
+        let sorted = first_ends
+            .iter()
+            .zip(first_ends.iter().skip(1))
+            .fold(true, |ok, (&a, &z)| ok & (a <= z));
         let (lo, hi) = (owned.first, owned.first + owned.force.len());
-        let first_ends = &b.i[first..first + n];
         assert!(
             owned.torque.len() == owned.force.len()
-                && first_ends.windows(2).all(|w| w[0] <= w[1])
+                && sorted
                 && first_ends
                     .first()
                     .zip(first_ends.last())
@@ -301,13 +310,20 @@ impl<'a> BondStage<'a> {
                 L::from_array(L::lanes(|l| at(v, s[l])))
             }
         };
-        let ii = L::lanes(|l| at(&b.i, s[l]) as usize);
-        let jj = L::lanes(|l| at(&b.j, s[l]) as usize);
         let axis = V3::new(load(&b.axis.x), load(&b.axis.y), load(&b.axis.z));
         let normal = bond_normal(axis);
-        // Each end's record offsets, once for all its gathers.
-        let (i1, i3, i4) = (L::index(&ii, 1), L::index(&ii, 3), L::index(&ii, 4));
-        let (j1, j3, j4) = (L::index(&jj, 1), L::index(&jj, 3), L::index(&jj, 4));
+        // Each end's record offsets (`stride` f64 per record), once for all its gathers: in
+        // a full group from one vector load of the slots' particle indices.
+        let offsets = |p: &[u32], stride: usize| {
+            if FULL {
+                // SAFETY: a FULL group has slots base..base + L::N in range.
+                unsafe { L::load_index(p, base, stride) }
+            } else {
+                L::index(&L::lanes(|l| at(p, s[l]) as usize), stride)
+            }
+        };
+        let (i1, i3, i4) = (offsets(&b.i, 1), offsets(&b.i, 3), offsets(&b.i, 4));
+        let (j1, j3, j4) = (offsets(&b.j, 1), offsets(&b.j, 3), offsets(&b.j, 4));
         // SAFETY (all gathers): `chunk` asserted every bond end below the particle count and
         // the flattened arrays' lengths below i32::MAX.
         let q_flat = flat4(self.q);
@@ -370,7 +386,7 @@ impl<'a> BondStage<'a> {
                 match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
                     None => beam_on[l] = 1.0,
                     Some(mode) => {
-                        let (i, j) = (ii[l], jj[l]);
+                        let (i, j) = (at(&b.i, s[l]) as usize, at(&b.j, s[l]) as usize);
                         let power = r.force_j.dot(self.v[j] - self.v[i])
                             + r.torque_i.dot(self.w[i])
                             + r.torque_j.dot(self.w[j]);
@@ -447,7 +463,7 @@ impl<'a> BondStage<'a> {
                 force: force[l],
                 torque: t_j[l],
             };
-            ends.add(ii[l], -force[l], t_i[l]);
+            ends.add(at(&b.i, s[l]) as usize, force[l], t_i[l]);
         }
     }
 }

@@ -223,6 +223,20 @@ pub trait Lanes: Real {
     /// f64 (vectors: 3, quaternions: 4, scalars: 1), computed once for several gathers.
     fn index(p: &Self::Arr<usize>, stride: usize) -> Self::Index;
 
+    /// [`Self::index`] of the particles `p[first..first + N]`, loaded as one vector where the
+    /// pack can.
+    ///
+    /// # Safety
+    /// `first + N <= p.len()`, and every `stride * p[k]` below `i32::MAX`.
+    #[inline(always)]
+    unsafe fn load_index(p: &[u32], first: usize, stride: usize) -> Self::Index {
+        // SAFETY: the caller guarantees the range is in bounds.
+        Self::index(
+            &Self::lanes(|l| unsafe { *p.get_unchecked(first + l) } as usize),
+            stride,
+        )
+    }
+
     /// `flat[idx[l] + offset]` in lane `l`: one component of each lane's record.
     ///
     /// # Safety
@@ -690,6 +704,21 @@ mod avx {
             let idx: [i32; 8] = Self::lanes(|l| (stride * p[l]) as i32);
             // SAFETY: AVX as above; unaligned load of eight i32.
             unsafe { _mm256_loadu_si256(idx.as_ptr().cast()) }
+        }
+        #[inline(always)]
+        unsafe fn load_index(p: &[u32], first: usize, stride: usize) -> __m256i {
+            // SAFETY: AVX2 as above; the caller guarantees first + 8 <= p.len() and that the
+            // products fit in i32. Strides 1, 3 and 4 (the callers', constant once inlined)
+            // are shifts and adds rather than the slow 32-bit multiply.
+            unsafe {
+                let v = _mm256_loadu_si256(p.as_ptr().add(first).cast());
+                match stride {
+                    1 => v,
+                    3 => _mm256_add_epi32(_mm256_slli_epi32::<1>(v), v),
+                    4 => _mm256_slli_epi32::<2>(v),
+                    _ => _mm256_mullo_epi32(v, _mm256_set1_epi32(stride as i32)),
+                }
+            }
         }
         #[inline(always)]
         unsafe fn gather_at(flat: &[f64], idx: __m256i, offset: usize) -> Self {
