@@ -363,7 +363,12 @@ impl<'a> BondStage<'a> {
             beam.bend_cos,
         );
         let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
-        let none_broken = !(0..L::N).any(|l| was_broken[l]);
+        let none_broken = if FULL {
+            // SAFETY: a FULL group has slots base..base + L::N in range.
+            !unsafe { any_set(&b.broken, base, L::N) }
+        } else {
+            !(0..L::N).any(|l| was_broken[l])
+        };
         // The common group: every slot intact and cleared by the bound, no lane to visit.
         let on = if none_broken && clear.all_positive() {
             L::splat(1.0)
@@ -435,16 +440,8 @@ impl<'a> BondStage<'a> {
                 arm_j,
                 self.contact,
             );
-            let (energy, power, act) = (
-                (c.energy * active).to_array(),
-                (c.dissipation * active).to_array(),
-                active.to_array(),
-            );
-            for l in 0..valid {
-                sums.energy[at_sum + l] += energy[l];
-                sums.power[at_sum + l] += power[l];
-                res.contacts += (act[l] > 0.5) as usize;
-            }
+            sums.add::<L, FULL>(at_sum, valid, c.energy * active, c.dissipation * active);
+            res.contacts += active.count_positive();
             // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
             (
                 masked_sum(beam.force_j, on, c.force_j, active),
@@ -480,6 +477,29 @@ struct LaneSums {
 
 impl LaneSums {
     const WIDTH: usize = 8;
+
+    /// Adds lanes `0..valid` of `energy` and `power` to entries `at..at + valid` (`at` is a
+    /// multiple of the lane count, so `at + L::N <= 8`): in a `FULL` group as one vector
+    /// add per quantity, the same additions as lane by lane.
+    #[inline(always)]
+    fn add<L: Lanes, const FULL: bool>(&mut self, at: usize, valid: usize, energy: L, power: L) {
+        let add = |sums: &mut [f64; Self::WIDTH], v: L| {
+            if FULL {
+                let sums = &mut sums[at..at + L::N];
+                let total = (L::from_array(L::lanes(|l| sums[l])) + v).to_array();
+                for (s, t) in sums.iter_mut().zip(0..L::N) {
+                    *s = total[t];
+                }
+            } else {
+                let v = v.to_array();
+                for l in 0..valid {
+                    sums[at + l] += v[l];
+                }
+            }
+        };
+        add(&mut self.energy, energy);
+        add(&mut self.power, power);
+    }
 }
 
 /// Lane `l` of a lane-pack evaluation as a scalar response.
@@ -557,6 +577,26 @@ unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
 #[inline(always)]
 fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> L::Arr<DVec3> {
     (a.scale(ma) + b.scale(mb)).unpack()
+}
+
+/// True when some flag of `flags[first..first + n]` is set, for n = 4 or 8: one word load
+/// and test.
+///
+/// # Safety
+/// `first + n <= flags.len()`.
+#[inline(always)]
+unsafe fn any_set(flags: &[bool], first: usize, n: usize) -> bool {
+    debug_assert!(first + n <= flags.len());
+    // SAFETY: the caller guarantees the range; a bool is one byte, 0 or 1, so the word is
+    // nonzero exactly when some flag is set.
+    unsafe {
+        let p = flags.as_ptr().add(first).cast::<u8>();
+        match n {
+            8 => p.cast::<u64>().read_unaligned() != 0,
+            4 => p.cast::<u32>().read_unaligned() != 0,
+            _ => (0..n).any(|l| *p.add(l) != 0),
+        }
+    }
 }
 
 /// `v[k]` without the bounds check, for the kernel's hot loads.

@@ -39,6 +39,8 @@ pub trait Real:
     fn any_positive(self) -> bool;
     /// True when every lane is above zero (NaN is not).
     fn all_positive(self) -> bool;
+    /// How many lanes are above zero (NaN is not).
+    fn count_positive(self) -> usize;
     /// `self * a + b`: fused, with one rounding, in the packs; two roundings in `f64`.
     fn mul_add(self, a: Self, b: Self) -> Self;
     /// 1 with the sign bit of `self` (`f64::signum` for every number, -0 and +0 included).
@@ -73,6 +75,10 @@ impl Real for f64 {
     #[inline(always)]
     fn all_positive(self) -> bool {
         self > 0.0
+    }
+    #[inline(always)]
+    fn count_positive(self) -> usize {
+        (self > 0.0) as usize
     }
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
@@ -179,6 +185,10 @@ impl Real for F4 {
     #[inline(always)]
     fn all_positive(self) -> bool {
         self.0.iter().all(|&x| x > 0.0)
+    }
+    #[inline(always)]
+    fn count_positive(self) -> usize {
+        self.0.iter().filter(|&&x| x > 0.0).count()
     }
     /// Fused per lane (`f64::mul_add`: the FMA instruction where the target has one, a
     /// correctly rounded library call otherwise), so this portable pack gives the bits of the
@@ -525,6 +535,14 @@ mod avx {
             }
         }
         #[inline(always)]
+        fn count_positive(self) -> usize {
+            // SAFETY: as above.
+            unsafe {
+                let m = _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, _mm256_setzero_pd());
+                _mm256_movemask_pd(m).count_ones() as usize
+            }
+        }
+        #[inline(always)]
         fn mul_add(self, a: Self, b: Self) -> Self {
             // SAFETY: F4Avx is only used in functions compiled with AVX2 and FMA enabled.
             F4Avx(unsafe { _mm256_fmadd_pd(self.0, a.0, b.0) })
@@ -658,6 +676,12 @@ mod avx {
         fn all_positive(self) -> bool {
             // SAFETY: as above.
             unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd()) == 0xff }
+        }
+        #[inline(always)]
+        fn count_positive(self) -> usize {
+            // SAFETY: as above.
+            let m = unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd()) };
+            m.count_ones() as usize
         }
         #[inline(always)]
         fn mul_add(self, a: Self, b: Self) -> Self {
