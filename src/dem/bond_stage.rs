@@ -450,16 +450,25 @@ impl<'a> BondStage<'a> {
             )
         } else {
             (
-                beam.force_j.scale(on).unpack(),
-                beam.torque_i.scale(on).unpack(),
-                beam.torque_j.scale(on).unpack(),
+                beam.force_j.scale(on),
+                beam.torque_i.scale(on),
+                beam.torque_j.scale(on),
             )
         };
-        for (l, slot) in out.iter_mut().enumerate() {
-            *slot = EndForce {
-                force: force[l],
-                torque: t_j[l],
-            };
+        if FULL {
+            const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
+            // SAFETY: a FULL group's `out` holds L::N entries of six f64 each (EndForce is
+            // repr(C), two DVec3 of three f64).
+            unsafe { L::store_pairs(force, t_j, out.as_mut_ptr().cast::<f64>()) };
+        } else {
+            let t_j = t_j.unpack();
+            for (l, slot) in out.iter_mut().enumerate() {
+                slot.force = force.unpack()[l];
+                slot.torque = t_j[l];
+            }
+        }
+        let (force, t_i) = (force.unpack(), t_i.unpack());
+        for l in 0..valid {
             ends.add(at(&b.i, s[l]) as usize, force[l], t_i[l]);
         }
     }
@@ -573,10 +582,10 @@ unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
     }
 }
 
-/// `a * ma + b * mb` per lane (masks 0 or 1), unpacked.
+/// `a * ma + b * mb` per lane (masks 0 or 1).
 #[inline(always)]
-fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> L::Arr<DVec3> {
-    (a.scale(ma) + b.scale(mb)).unpack()
+fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> V3<L> {
+    a.scale(ma) + b.scale(mb)
 }
 
 /// True when some flag of `flags[first..first + n]` is set, for n = 4 or 8: one word load
@@ -680,10 +689,15 @@ mod tests {
                 assert_eq!((&f_avx2, &t_avx2), (&f_port, &t_port));
                 assert_eq!(ra.broke, rp.broke);
                 assert_eq!(ra.released.to_bits(), rp.released.to_bits());
+                assert_eq!(ra.contact_energy.to_bits(), rp.contact_energy.to_bits());
+                assert_eq!(ra.dissipation.to_bits(), rp.dissipation.to_bits());
+                assert_eq!(ra.contacts, rp.contacts);
             }
             assert_eq!(rf.broke, rp.broke);
             assert_eq!(rf.released.to_bits(), rp.released.to_bits());
+            assert_eq!(rf.contact_energy.to_bits(), rp.contact_energy.to_bits());
             assert_eq!(rf.dissipation.to_bits(), rp.dissipation.to_bits());
+            assert_eq!(rf.contacts, rp.contacts);
             assert!(
                 rf.contacts > 0 && !rf.broke.is_empty(),
                 "the scene must exercise contacts and breaks"
@@ -693,6 +707,7 @@ mod tests {
             // for the first ends (with the sum of the terms' sizes as the scale).
             let b = &sim.bonds;
             let mut want_first = vec![(DVec3::ZERO, DVec3::ZERO, 0.0, 0.0); np];
+            let (mut want_contacts, mut want_energy, mut energy_scale) = (0, 0.0, 0.0);
             let close = |a: DVec3, b: DVec3, scale: f64| (a - b).length() <= 1e-12 * scale + 1e-30;
             for (k, got) in fast.iter().enumerate() {
                 let (i, j) = (b.i[k] as usize, b.j[k] as usize);
@@ -716,6 +731,9 @@ mod tests {
                     want.force_j += r.force_j;
                     want.torque[0] += r.torque_i;
                     want.torque[1] += r.torque_j;
+                    want_contacts += 1;
+                    want_energy += r.energy;
+                    energy_scale += r.energy.abs();
                 }
                 let scale = |a: DVec3, b: DVec3| a.length() + b.length();
                 assert!(
@@ -736,6 +754,12 @@ mod tests {
                 w.2 += want.force_j.length();
                 w.3 += want.torque[0].length();
             }
+            assert_eq!(rf.contacts, want_contacts);
+            assert!(
+                (rf.contact_energy - want_energy).abs() <= 1e-12 * energy_scale,
+                "contact energy {} vs {want_energy}",
+                rf.contact_energy
+            );
             for (a, &(f, t, fs, ts)) in want_first.iter().enumerate() {
                 assert!(
                     close(f_fast[a], f, fs),

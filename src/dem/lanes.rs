@@ -252,6 +252,23 @@ pub trait Lanes: Real {
     /// # Safety
     /// Every `idx[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
     unsafe fn gather_at(flat: &[f64], idx: Self::Index, offset: usize) -> Self;
+
+    /// Writes every lane's `a` and `b` as six consecutive f64, `[a.x, a.y, a.z, b.x, b.y,
+    /// b.z]` for lane 0 at `out`, lane 1 after it, and so on: records of two `DVec3`.
+    ///
+    /// # Safety
+    /// `out` must be valid for writing `6 N` f64.
+    #[inline(always)]
+    unsafe fn store_pairs(a: V3<Self>, b: V3<Self>, out: *mut f64) {
+        let (a, b) = (a.unpack(), b.unpack());
+        for l in 0..Self::N {
+            let record = [a[l].x, a[l].y, a[l].z, b[l].x, b[l].y, b[l].z];
+            for (c, v) in record.into_iter().enumerate() {
+                // SAFETY: 6 l + c < 6 N, which the caller guarantees writable.
+                unsafe { out.add(6 * l + c).write(v) };
+            }
+        }
+    }
 }
 
 impl Lanes for F4 {
@@ -755,6 +772,46 @@ mod avx {
             // SAFETY: AVX-512 F as above; the caller guarantees first + 8 <= v.len().
             F8Avx512(unsafe { _mm512_loadu_pd(v.as_ptr().add(first)) })
         }
+        /// The 6 x 8 transpose in registers: the pairs (a.x, a.y), (a.z, b.x), (b.y, b.z)
+        /// of each lane are interleaved first (two permutes per pair of inputs), then each
+        /// 64-byte output takes its pairs from the three interleavings (two permutes each),
+        /// and goes out with one store: 18 permutes and 6 stores for 48 numbers.
+        #[inline(always)]
+        unsafe fn store_pairs(a: super::V3<Self>, b: super::V3<Self>, out: *mut f64) {
+            // SAFETY: AVX-512 F as above; the caller guarantees 48 writable f64 at `out`.
+            unsafe {
+                let ix = |v: [i64; 8]| _mm512_loadu_si512(v.as_ptr().cast());
+                let two = |x: __m512d, i: [i64; 8], y: __m512d| _mm512_permutex2var_pd(x, ix(i), y);
+                let (lo, hi) = ([0, 8, 1, 9, 2, 10, 3, 11], [4, 12, 5, 13, 6, 14, 7, 15]);
+                // p: (a.x, a.y) of lanes 0-3 (p0) and 4-7 (p1); q: (a.z, b.x); r: (b.y, b.z).
+                let p = [two(a.x.0, lo, a.y.0), two(a.x.0, hi, a.y.0)];
+                let q = [two(a.z.0, lo, b.x.0), two(a.z.0, hi, b.x.0)];
+                let r = [two(b.y.0, lo, b.z.0), two(b.y.0, hi, b.z.0)];
+                for h in 0..2 {
+                    // Lanes 4h..4h + 4: 24 numbers, p q r of lane 0, p q r of lane 1, ...
+                    let (p, q, r) = (p[h], q[h], r[h]);
+                    let o0 = two(
+                        two(p, [0, 1, 8, 9, 0, 0, 2, 3], q),
+                        [0, 1, 2, 3, 8, 9, 6, 7],
+                        r,
+                    );
+                    let o1 = two(
+                        two(q, [2, 3, 0, 0, 12, 13, 4, 5], p),
+                        [0, 1, 10, 11, 4, 5, 6, 7],
+                        r,
+                    );
+                    let o2 = two(
+                        two(r, [4, 5, 14, 15, 0, 0, 6, 7], p),
+                        [0, 1, 2, 3, 14, 15, 6, 7],
+                        q,
+                    );
+                    let base = out.add(24 * h);
+                    _mm512_storeu_pd(base, o0);
+                    _mm512_storeu_pd(base.add(8), o1);
+                    _mm512_storeu_pd(base.add(16), o2);
+                }
+            }
+        }
     }
 }
 
@@ -789,6 +846,10 @@ mod tests {
         assert!(!F4([1.0, f64::NAN, 1.0, 3.0]).all_positive());
         assert!(F4([-1.0, -2.0, 0.5, f64::NAN]).any_positive());
         assert!(!F4([-1.0, 0.0, -0.0, f64::NAN]).any_positive());
+        assert_eq!(F4([-1.0, 0.5, f64::NAN, 1e-300]).count_positive(), 2);
+        assert_eq!(F4([-1.0, 0.0, -0.0, f64::NAN]).count_positive(), 0);
+        assert_eq!(Real::count_positive(0.5), 1);
+        assert_eq!(Real::count_positive(-0.0), 0);
         let signs = F4([-0.0, 0.0, -3.0, 1e-300]).sign().0;
         assert_eq!(signs, [-1.0, 1.0, -1.0, 1.0]);
         for x in [-0.0, 0.0, -3.0, 1e-300, 7.0] {
