@@ -455,6 +455,7 @@ impl<'a> BondStage<'a> {
                 beam.torque_j.scale(on),
             )
         };
+        let (force_l, t_i) = (force.unpack(), t_i.unpack());
         if FULL {
             const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
             // SAFETY: a FULL group's `out` holds L::N entries of six f64 each (EndForce is
@@ -463,13 +464,12 @@ impl<'a> BondStage<'a> {
         } else {
             let t_j = t_j.unpack();
             for (l, slot) in out.iter_mut().enumerate() {
-                slot.force = force.unpack()[l];
+                slot.force = force_l[l];
                 slot.torque = t_j[l];
             }
         }
-        let (force, t_i) = (force.unpack(), t_i.unpack());
         for l in 0..valid {
-            ends.add(at(&b.i, s[l]) as usize, force[l], t_i[l]);
+            ends.add(at(&b.i, s[l]) as usize, force_l[l], t_i[l]);
         }
     }
 }

@@ -22,6 +22,7 @@ pub struct PairForce {
 
 /// The force and torque a bond exerts on its second particle j; its first particle's share is
 /// summed by the bond kernel.
+///
 /// `repr(C)`: the bond kernel writes a group of them as consecutive f64.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[repr(C)]
