@@ -23,10 +23,15 @@ use super::beam::{
     BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule, surely_intact,
 };
 use super::hertz::{ContactCoefficients, contact_law};
-use super::incidence::EndForce;
+use super::incidence::{EndForce, prefetch_line};
 use super::lanes::{F4, Lanes, V3, rotate};
 use super::state::{Bonds, Particles, bond_normal};
 use crate::params::Params;
+
+/// How many slots ahead the kernel prefetches its second ends' particle data (x, q, v, w):
+/// 16 made the one-thread step 2.0-2.6% faster in 4 of 4 rounds (`shatter bench`, 12.7 mm,
+/// both builds at once); 32 measured the same as 16.
+const PREFETCH_SLOTS: usize = 16;
 
 /// What the kernel reads.
 pub struct BondStage<'a> {
@@ -270,6 +275,17 @@ impl<'a> BondStage<'a> {
         let mut ends = FirstEnds::new(owned);
         let mut k = 0;
         while k < n {
+            // The second ends of the group PREFETCH_SLOTS ahead: their particles lie anywhere,
+            // so the hardware cannot guess them; the first ends run in order.
+            if k + PREFETCH_SLOTS + L::N <= n {
+                for l in 0..L::N {
+                    let j = at(&b.j, first + k + PREFETCH_SLOTS + l) as usize;
+                    prefetch_line(self.x.as_ptr().wrapping_add(j));
+                    prefetch_line(self.q.as_ptr().wrapping_add(j));
+                    prefetch_line(self.v.as_ptr().wrapping_add(j));
+                    prefetch_line(self.w.as_ptr().wrapping_add(j));
+                }
+            }
             let valid = (n - k).min(L::N);
             let group = &mut out[k..k + valid];
             // Slot k's contact energy and power go to sums slot k % 8 with any lane width.

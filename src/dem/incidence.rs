@@ -174,19 +174,22 @@ fn prefetch_row<T>(
 /// faults and changes no value.
 #[inline(always)]
 fn prefetch_bytes<T>(at: &T, len: usize) {
+    prefetch_line((at as *const T).cast::<u8>());
+    prefetch_line((at as *const T).cast::<u8>().wrapping_add(len - 1));
+}
+
+/// Asks the CPU to start loading the cache line that holds `at`. A hint only: it never
+/// faults, reads nothing into the program and changes no value, whatever the address.
+#[inline(always)]
+pub(super) fn prefetch_line<T>(at: *const T) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        let at = (at as *const T).cast::<i8>();
-        // SAFETY: a prefetch reads nothing into the program and never faults; both addresses
-        // lie within the referenced value.
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T0>(at);
-            _mm_prefetch::<_MM_HINT_T0>(at.wrapping_add(len - 1));
-        }
+        // SAFETY: a prefetch never faults and has no effect on the program's values.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(at.cast::<i8>()) };
     }
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (at, len);
+    let _ = at;
 }
 
 #[cfg(test)]
