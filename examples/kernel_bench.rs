@@ -1,10 +1,12 @@
 //! Times the bond kernel alone (stage 3 of the step) on a fixed, deformed state.
 //!
-//! `cargo run --release --example kernel_bench -- RADIUS_MM [REPS]`: builds the hcp sphere,
+//! `cargo run --release --example kernel_bench -- RADIUS_MM [REPS] [nocontact]`: builds the hcp sphere,
 //! perturbs positions, velocities, spins and orientations (about half the bonds compressed, so
 //! the bonded pairs' contacts are exercised as in an impact), and evaluates every bond slot
 //! REPS times on one thread. Prints the minimum and median ns per bond: the minimum is the
-//! figure least disturbed by other load on the machine, so compare builds by it.
+//! figure least disturbed by other load on the machine, so compare builds by it. With
+//! `nocontact`, intact bonded pairs skip their contact (`bonded_contacts = false`), which
+//! shows what the contact part of the kernel costs.
 
 use std::time::Instant;
 
@@ -20,7 +22,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let r: f64 = args.get(1).map_or(8.6, |s| s.parse().unwrap());
     let reps: usize = args.get(2).map_or(40, |s| s.parse().unwrap());
-    let params = Params::default();
+    let mut params = Params::default();
+    if args.get(3).is_some_and(|a| a == "nocontact") {
+        params.interaction.bonded_contacts = false;
+    }
     let s = hcp_sphere(r * 1e-3, params.elements.diameter_m, DQuat::IDENTITY).unwrap();
     let mut sim = Simulation::new(&s, &params, 1).unwrap();
     sim.particles.perturb(1e-6, 1e-3);

@@ -24,7 +24,7 @@ use super::beam::{
 };
 use super::hertz::{ContactCoefficients, contact_law};
 use super::incidence::{EndForce, prefetch_line};
-use super::lanes::{F4, Lanes, V3, rotate};
+use super::lanes::{F4, Lanes, Row, V3, rotate};
 use super::state::{Bonds, Particles, bond_normal};
 use crate::params::Params;
 
@@ -91,10 +91,12 @@ pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
     bounds
 }
 
-/// The first-end sums of a chunk, added in slot order into the owned particles' entries,
-/// which start at zero. The read-modify-writes of one particle follow each other (its slots
-/// are consecutive), so they stay in the first-level cache, and no branch or call breaks the
-/// kernel's flow.
+/// The first-end sums of a chunk, added in slot order into one [`Row`] per owned particle
+/// (force, then torque), which starts at zero, and written to the owned particles at the end.
+/// The subtractions of one particle follow each other (its slots are consecutive), so its
+/// row stays in the first-level cache, and no branch or call breaks the kernel's flow. A slot
+/// subtracts (F_j, -T_i): the force opposite to the second end's, and the torque T_i, as
+/// x - (-y) is x + y bit for bit.
 ///
 /// Measured against two other forms (`shatter bench`, 12.7 mm, one thread): a running sum in
 /// registers with a branch and an out-of-line store at each new particle made the bond stage
@@ -103,42 +105,34 @@ pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
 /// run at once, one per core).
 struct FirstEnds<'s> {
     first: usize,
-    force: &'s mut [DVec3],
-    torque: &'s mut [DVec3],
+    rows: &'s mut [Row],
+}
+
+thread_local! {
+    /// Each worker's rows for [`FirstEnds`], grown to the largest chunk it has run.
+    static ROWS: std::cell::RefCell<Vec<Row>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 impl<'s> FirstEnds<'s> {
-    /// Zeros the owned particles' sums. The slices are taken apart from `owned` so that they
-    /// live in registers, and a store through one cannot be taken to move the other.
-    fn new(owned: Owned<'s>) -> Self {
-        let Owned {
-            first,
-            force,
-            torque,
-        } = owned;
-        force.fill(DVec3::ZERO);
-        torque.fill(DVec3::ZERO);
-        Self {
-            first,
-            force,
-            torque,
-        }
+    /// Adds a group's shares: lane `l` of `force_j` and `torque_i` to particle `p[l]`, for
+    /// lanes `0..valid`, in lane order.
+    ///
+    /// Callers ensure every `p[l]` is an owned particle: `chunk` asserts that every first end
+    /// of its slots lies in the owned range.
+    #[inline(always)]
+    fn add<L: Lanes>(&mut self, p: L::Arr<usize>, force_j: V3<L>, torque_i: V3<L>, valid: usize) {
+        let at = L::lanes(|l| p[l] - self.first);
+        debug_assert!((0..valid).all(|l| at[l] < self.rows.len()));
+        // SAFETY: at[l] < rows.len() for l < valid, see above; valid <= L::N.
+        unsafe { L::sub_rows(force_j, -torque_i, self.rows, at, valid) };
     }
 
-    /// Adds one slot's share to particle `p`: torque `torque`, and the force opposite to
-    /// `force_j`, the force on the second end (subtracting it gives the bits of adding its
-    /// negative, without the negation).
-    ///
-    /// Callers ensure `p` is an owned particle: `chunk` asserts that every first end of its
-    /// slots lies in the owned range.
-    #[inline(always)]
-    fn add(&mut self, p: usize, force_j: DVec3, torque: DVec3) {
-        let k = p - self.first;
-        debug_assert!(k < self.force.len() && k < self.torque.len());
-        // SAFETY: k < len, see above.
-        unsafe {
-            *self.force.get_unchecked_mut(k) -= force_j;
-            *self.torque.get_unchecked_mut(k) += torque;
+    /// Writes the sums to the owned particles.
+    fn finish(self, owned: Owned) {
+        for ((row, f), t) in self.rows.iter().zip(owned.force).zip(owned.torque) {
+            let r = &row.0;
+            *f = DVec3::new(r[0], r[1], r[2]);
+            *t = DVec3::new(r[3], r[4], r[5]);
         }
     }
 }
@@ -272,7 +266,35 @@ impl<'a> BondStage<'a> {
         const _: () =
             assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DQuat>() == 32);
         let mut sums = LaneSums::default();
-        let mut ends = FirstEnds::new(owned);
+        // Taken out of the thread's cell and put back, rather than borrowed in a closure: a
+        // closure would not inherit the SIMD path's target features.
+        let mut rows = ROWS.take();
+        rows.clear();
+        rows.resize(owned.force.len(), Row::default());
+        let mut ends = FirstEnds {
+            first: owned.first,
+            rows: &mut rows,
+        };
+        self.slots::<L>(first, out, &mut res, &mut sums, &mut ends);
+        ends.finish(owned);
+        ROWS.set(rows);
+        res.contact_energy = sums.energy.iter().sum();
+        res.dissipation = sums.power.iter().sum();
+        res
+    }
+
+    /// The chunk's slots, group by group.
+    #[inline(always)]
+    fn slots<L: Lanes>(
+        &self,
+        first: usize,
+        out: &mut [EndForce],
+        res: &mut ChunkResult,
+        sums: &mut LaneSums,
+        ends: &mut FirstEnds,
+    ) {
+        let b = self.bonds;
+        let n = out.len();
         let mut k = 0;
         while k < n {
             // The second ends of the group PREFETCH_SLOTS ahead: their particles lie anywhere,
@@ -290,7 +312,7 @@ impl<'a> BondStage<'a> {
             let group = &mut out[k..k + valid];
             // Slot k's contact energy and power go to sums slot k % 8 with any lane width.
             let at_sum = k % LaneSums::WIDTH;
-            let acc = (&mut res, &mut sums, &mut ends);
+            let acc = (&mut *res, &mut *sums, &mut *ends);
             if valid == L::N {
                 self.group::<L, true>(first + k, group, acc, at_sum);
             } else {
@@ -298,9 +320,6 @@ impl<'a> BondStage<'a> {
             }
             k += L::N;
         }
-        res.contact_energy = sums.energy.iter().sum();
-        res.dissipation = sums.power.iter().sum();
-        res
     }
 
     /// Slots `base..base + out.len()` into `out` (1 to `L::N` of them). A `FULL` group loads
@@ -471,22 +490,19 @@ impl<'a> BondStage<'a> {
                 beam.torque_j.scale(on),
             )
         };
-        let (force_l, t_i) = (force.unpack(), t_i.unpack());
         if FULL {
             const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
             // SAFETY: a FULL group's `out` holds L::N entries of six f64 each (EndForce is
             // repr(C), two DVec3 of three f64).
             unsafe { L::store_pairs(force, t_j, out.as_mut_ptr().cast::<f64>()) };
         } else {
-            let t_j = t_j.unpack();
+            let (force_l, t_j) = (force.unpack(), t_j.unpack());
             for (l, slot) in out.iter_mut().enumerate() {
                 slot.force = force_l[l];
                 slot.torque = t_j[l];
             }
         }
-        for l in 0..valid {
-            ends.add(at(&b.i, s[l]) as usize, force_l[l], t_i[l]);
-        }
+        ends.add::<L>(L::lanes(|l| at(&b.i, s[l]) as usize), force, t_i, valid);
     }
 }
 

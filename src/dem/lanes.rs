@@ -203,6 +203,12 @@ impl Real for F4 {
     }
 }
 
+/// Six running sums in one 64-byte line (two entries of padding, kept at zero): a particle's
+/// force and torque as the bond kernel accumulates them ([`Lanes::sub_rows`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(64))]
+pub struct Row(pub [f64; 8]);
+
 /// A pack of lanes: [`F4`] everywhere, `F4Avx` and `F8Avx512` in code compiled for AVX.
 pub trait Lanes: Real {
     /// Lanes in a pack.
@@ -252,6 +258,33 @@ pub trait Lanes: Real {
     /// # Safety
     /// Every `idx[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
     unsafe fn gather_at(flat: &[f64], idx: Self::Index, offset: usize) -> Self;
+
+    /// Subtracts lane `l`'s `[a.x, a.y, a.z, b.x, b.y, b.z]` from the first six entries of
+    /// `rows[at[l]]`, lane after lane for lanes `0..valid`: the same subtractions, in the same
+    /// order, as six scalar ones per lane.
+    ///
+    /// # Safety
+    /// `valid <= N`, and `at[l] < rows.len()` for every `l < valid`.
+    #[inline(always)]
+    unsafe fn sub_rows(
+        a: V3<Self>,
+        b: V3<Self>,
+        rows: &mut [Row],
+        at: Self::Arr<usize>,
+        valid: usize,
+    ) {
+        let (a, b) = (a.unpack(), b.unpack());
+        for l in 0..valid {
+            // SAFETY: the caller guarantees at[l] < rows.len().
+            let r = unsafe { &mut rows.get_unchecked_mut(at[l]).0 };
+            for (c, v) in [a[l].x, a[l].y, a[l].z, b[l].x, b[l].y, b[l].z]
+                .into_iter()
+                .enumerate()
+            {
+                r[c] -= v;
+            }
+        }
+    }
 
     /// Writes every lane's `a` and `b` as six consecutive f64, `[a.x, a.y, a.z, b.x, b.y,
     /// b.z]` for lane 0 at `out`, lane 1 after it, and so on: records of two `DVec3`.
@@ -467,7 +500,7 @@ mod avx {
     use std::arch::x86_64::*;
     use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
-    use super::{Lanes, Real};
+    use super::{Lanes, Real, Row};
 
     /// Four f64 lanes in a `__m256d`.
     #[derive(Clone, Copy)]
@@ -812,12 +845,102 @@ mod avx {
                 }
             }
         }
+        /// The 8 x 8 transpose (two rows zero) in registers, then one 64-byte subtraction per
+        /// lane: 6 unpacks, 16 permutes and 3 instructions per lane, where the scalar form
+        /// takes 6 loads, 6 subtractions and 6 stores per lane after unpacking through memory.
+        #[inline(always)]
+        unsafe fn sub_rows(
+            a: super::V3<Self>,
+            b: super::V3<Self>,
+            rows: &mut [Row],
+            at: [usize; 8],
+            valid: usize,
+        ) {
+            // SAFETY: AVX-512 F as above; the caller guarantees every at[l] (l < valid) is a
+            // row, and a Row is 64 aligned bytes.
+            unsafe {
+                let ix = |v: [i64; 8]| _mm512_loadu_si512(v.as_ptr().cast());
+                let two = |x: __m512d, i: [i64; 8], y: __m512d| _mm512_permutex2var_pd(x, ix(i), y);
+                let zero = _mm512_setzero_pd();
+                // t: the lanes' pairs (a.x, a.y), (a.z, b.x), (b.y, b.z), even lanes then odd.
+                let t = [
+                    _mm512_unpacklo_pd(a.x.0, a.y.0),
+                    _mm512_unpackhi_pd(a.x.0, a.y.0),
+                    _mm512_unpacklo_pd(a.z.0, b.x.0),
+                    _mm512_unpackhi_pd(a.z.0, b.x.0),
+                    _mm512_unpacklo_pd(b.y.0, b.z.0),
+                    _mm512_unpackhi_pd(b.y.0, b.z.0),
+                ];
+                let (lo, hi) = ([0, 1, 8, 9, 4, 5, 12, 13], [2, 3, 10, 11, 6, 7, 14, 15]);
+                // u[m]: the first four entries of lanes m and m + 4; w[m]: the last four.
+                let u = [
+                    two(t[0], lo, t[2]),
+                    two(t[1], lo, t[3]),
+                    two(t[0], hi, t[2]),
+                    two(t[1], hi, t[3]),
+                ];
+                let w = [
+                    two(t[4], lo, zero),
+                    two(t[5], lo, zero),
+                    two(t[4], hi, zero),
+                    two(t[5], hi, zero),
+                ];
+                let (first, second) = ([0, 1, 2, 3, 8, 9, 10, 11], [4, 5, 6, 7, 12, 13, 14, 15]);
+                let rec = [
+                    two(u[0], first, w[0]),
+                    two(u[1], first, w[1]),
+                    two(u[2], first, w[2]),
+                    two(u[3], first, w[3]),
+                    two(u[0], second, w[0]),
+                    two(u[1], second, w[1]),
+                    two(u[2], second, w[2]),
+                    two(u[3], second, w[3]),
+                ];
+                for l in 0..valid {
+                    let p = rows.as_mut_ptr().add(at[l]).cast::<f64>();
+                    _mm512_store_pd(p, _mm512_sub_pd(_mm512_load_pd(p), rec[l]));
+                }
+            }
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`Lanes::sub_rows`] of the AVX-512 pack (the register transpose) against the lane loop
+    /// of the portable pack, bit for bit: two packs of four lanes make the eight.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn rows_avx512_match_portable() {
+        let vals =
+            |k: usize| DVec3::new((k as f64).sin(), 1.0 / (k + 1) as f64, -3.7e-9 * k as f64);
+        let a8: [DVec3; 8] = std::array::from_fn(vals);
+        let b8: [DVec3; 8] = std::array::from_fn(|k| vals(k + 8));
+        let at = [0, 0, 0, 1, 1, 2, 4, 3];
+        for valid in [8, 5, 1] {
+            let start = Row([0.5, -1.0, 2.0, 1e-3, 7.0, -0.0, 0.0, 0.0]);
+            let (mut fast, mut port) = (vec![start; 5], vec![start; 5]);
+            // SAFETY: AVX-512 F is enabled on this function; every index is below 5.
+            unsafe { F8Avx512::sub_rows(V3::pack(a8), V3::pack(b8), &mut fast, at, valid) };
+            for h in 0..2 {
+                let (a4, b4) = (
+                    V3::<F4>::pack(lanes(|l| a8[4 * h + l])),
+                    V3::<F4>::pack(lanes(|l| b8[4 * h + l])),
+                );
+                let n = valid.saturating_sub(4 * h).min(4);
+                // SAFETY: every index is below 5 and n <= 4.
+                unsafe { F4::sub_rows(a4, b4, &mut port, lanes(|l| at[4 * h + l]), n) };
+            }
+            let bits = |r: &[Row]| {
+                r.iter()
+                    .flat_map(|r| r.0.map(f64::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&fast), bits(&port), "valid = {valid}");
+        }
+    }
 
     #[test]
     fn lanes_match_scalar_bitwise() {
@@ -854,6 +977,35 @@ mod tests {
         assert_eq!(signs, [-1.0, 1.0, -1.0, 1.0]);
         for x in [-0.0, 0.0, -3.0, 1e-300, 7.0] {
             assert_eq!(Real::sign(x), f64::signum(x));
+        }
+        // Rows: lanes in order, repeats accumulate, lanes past `valid` and the padding untouched.
+        let vals = |k: usize| DVec3::new(0.1 + k as f64, -2.0 / (k + 3) as f64, 1e-3 * k as f64);
+        let a4: V3<F4> = V3::pack(lanes(vals));
+        let b4: V3<F4> = V3::pack(lanes(|l| -vals(l + 7)));
+        let mut rows = vec![Row([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0, 0.0]); 3];
+        // SAFETY: every lane's row index is below 3 and valid <= 4.
+        unsafe { F4::sub_rows(a4, b4, &mut rows, [2, 0, 0, 1], 3) };
+        let (av, bv) = (a4.unpack(), b4.unpack());
+        let row = |start: [f64; 6], lanes: &[usize]| {
+            let mut r = start;
+            for &l in lanes {
+                let rec = [av[l].x, av[l].y, av[l].z, bv[l].x, bv[l].y, bv[l].z];
+                for c in 0..6 {
+                    r[c] -= rec[c];
+                }
+            }
+            [r[0], r[1], r[2], r[3], r[4], r[5], 0.0, 0.0]
+        };
+        let start = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        assert_eq!(rows[0].0, row(start, &[1, 2]));
+        assert_eq!(rows[1].0, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0, 0.0]);
+        assert_eq!(rows[2].0, row(start, &[0]));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: AVX-512 F and VL are available, checked just above.
+            unsafe { rows_avx512_match_portable() };
         }
         let u: V3<F4> = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
         let w: V3<F4> = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
