@@ -109,7 +109,8 @@ struct FirstEnds<'s> {
 }
 
 thread_local! {
-    /// Each worker's rows for [`FirstEnds`], grown to the largest chunk it has run.
+    /// Each worker's rows for [`FirstEnds`], grown to the largest chunk it has run: 64 bytes
+    /// per particle the chunk owns (about 350 for 2,048 slots of an hcp sample).
     static ROWS: std::cell::RefCell<Vec<Row>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
