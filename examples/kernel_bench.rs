@@ -1,12 +1,12 @@
 //! Times the bond kernel alone (stage 3 of the step) on a fixed, deformed state.
 //!
 //! `cargo run --release --example kernel_bench -- RADIUS_MM [REPS] [nocontact]`: builds the
-//! hcp sphere, perturbs positions, velocities, spins and orientations (about half the bonds compressed, so
-//! the bonded pairs' contacts are exercised as in an impact), and evaluates every bond slot
-//! REPS times on one thread. Prints the minimum and median ns per bond: the minimum is the
-//! figure least disturbed by other load on the machine, so compare builds by it. With
-//! `nocontact`, intact bonded pairs skip their contact (`bonded_contacts = false`), which
-//! shows what the contact part of the kernel costs.
+//! hcp sphere, perturbs positions, velocities, spins and orientations (about half the bonds
+//! compressed, so the bonded pairs' contacts are exercised as in an impact), and evaluates
+//! every bond slot REPS times on one thread. Prints the minimum and median ns per bond: the
+//! minimum is the figure least disturbed by other load on the machine, so compare builds by
+//! it. With `nocontact`, intact bonded pairs skip their contact (`bonded_contacts = false`),
+//! which shows what the contact part of the kernel costs.
 
 use std::time::Instant;
 
