@@ -348,16 +348,7 @@ impl<'a> BondStage<'a> {
         };
         let axis = V3::new(load(&b.axis.x), load(&b.axis.y), load(&b.axis.z));
         let normal = bond_normal(axis);
-        // Each end's record offsets (`stride` f64 per record), once for all its gathers: in
-        // a full group from one vector load of the slots' particle indices.
-        let offsets = |p: &[u32], stride: usize| {
-            if FULL {
-                // SAFETY: a FULL group has slots base..base + L::N in range.
-                unsafe { L::load_index(p, base, stride) }
-            } else {
-                L::index(&L::lanes(|l| at(p, s[l]) as usize), stride)
-            }
-        };
+        let offsets = |p: &[u32], stride: usize| end_offsets::<L, FULL>(p, base, &s, stride);
         let (i1, i3, i4) = (offsets(&b.i, 1), offsets(&b.i, 3), offsets(&b.i, 4));
         let (j1, j3, j4) = (offsets(&b.j, 1), offsets(&b.j, 3), offsets(&b.j, 4));
         // SAFETY (all gathers): `chunk` asserted every bond end below the particle count and
@@ -507,24 +498,50 @@ impl<'a> BondStage<'a> {
     }
 }
 
+/// Each lane's record offsets in particle arrays of `stride` f64 per record, for the
+/// particles `p[s[l]]` (`s` = `base..base + L::N` in a `FULL` group, whose offsets come from
+/// one vector load of the particle indices), computed once for all the gathers of one end.
+///
+/// Callers ensure every `s[l] < p.len()`, and for a `FULL` group `base + L::N <= p.len()`.
+#[inline(always)]
+pub(super) fn end_offsets<L: Lanes, const FULL: bool>(
+    p: &[u32],
+    base: usize,
+    s: &L::Arr<usize>,
+    stride: usize,
+) -> L::Index {
+    if FULL {
+        // SAFETY: the caller guarantees base..base + L::N in range.
+        unsafe { L::load_index(p, base, stride) }
+    } else {
+        L::index(&L::lanes(|l| at(p, s[l]) as usize), stride)
+    }
+}
+
 /// Per-lane partial sums of a chunk's contact energy and power: slot k of the chunk adds to
 /// entry k % 8 whatever the lane width, and the entries are summed in order at the end, so
 /// the totals are the same bits on the four- and eight-lane paths, and no add waits for the
 /// previous lane's.
 #[derive(Default)]
-struct LaneSums {
-    energy: [f64; LaneSums::WIDTH],
-    power: [f64; LaneSums::WIDTH],
+pub(super) struct LaneSums {
+    pub(super) energy: [f64; LaneSums::WIDTH],
+    pub(super) power: [f64; LaneSums::WIDTH],
 }
 
 impl LaneSums {
-    const WIDTH: usize = 8;
+    pub(super) const WIDTH: usize = 8;
 
     /// Adds lanes `0..valid` of `energy` and `power` to entries `at..at + valid` (`at` is a
     /// multiple of the lane count, so `at + L::N <= 8`): in a `FULL` group as one vector
     /// add per quantity, the same additions as lane by lane.
     #[inline(always)]
-    fn add<L: Lanes, const FULL: bool>(&mut self, at: usize, valid: usize, energy: L, power: L) {
+    pub(super) fn add<L: Lanes, const FULL: bool>(
+        &mut self,
+        at: usize,
+        valid: usize,
+        energy: L,
+        power: L,
+    ) {
         let add = |sums: &mut [f64; Self::WIDTH], v: L| {
             if FULL {
                 let sums = &mut sums[at..at + L::N];
@@ -568,7 +585,7 @@ fn rotate_pair<L: Lanes>(q: (V3<L>, L), axis: V3<L>, normal: V3<L>) -> (V3<L>, V
 
 /// The f64 components of an array of vectors, in order.
 #[inline(always)]
-fn flat3(v: &[DVec3]) -> &[f64] {
+pub(super) fn flat3(v: &[DVec3]) -> &[f64] {
     // SAFETY: DVec3 is three f64 with no padding (glam's scalar-math f64 vector).
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), 3 * v.len()) }
 }
@@ -585,7 +602,7 @@ fn flat4(q: &[DQuat]) -> &[f64] {
 /// # Safety
 /// As [`Lanes::gather_at`].
 #[inline(always)]
-unsafe fn vec3<L: Lanes>(flat: &[f64], idx: L::Index) -> V3<L> {
+pub(super) unsafe fn vec3<L: Lanes>(flat: &[f64], idx: L::Index) -> V3<L> {
     // SAFETY: forwarded to the caller.
     unsafe {
         V3::new(
@@ -647,7 +664,7 @@ unsafe fn any_set(flags: &[bool], first: usize, n: usize) -> bool {
 /// below the bond count, every bond end below the particle count, and every particle and bond
 /// array of its length.
 #[inline(always)]
-fn at<T: Copy>(v: &[T], k: usize) -> T {
+pub(super) fn at<T: Copy>(v: &[T], k: usize) -> T {
     debug_assert!(k < v.len());
     // SAFETY: k < v.len(), see above.
     unsafe { *v.get_unchecked(k) }

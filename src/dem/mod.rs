@@ -3,6 +3,7 @@
 
 pub mod beam;
 pub mod bond_stage;
+pub mod contact_stage;
 pub mod forces;
 pub mod hertz;
 pub mod incidence;

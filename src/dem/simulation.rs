@@ -14,7 +14,8 @@ use rayon::prelude::*;
 
 use super::beam::{BeamStiffness, BreakMode, beam_bond};
 use super::bond_stage::{BondStage, ChunkResult, Owned, chunk_bounds};
-use super::hertz::{Body, ContactCoefficients, hertz_contact};
+use super::contact_stage::{ContactStage, ContactSums};
+use super::hertz::{Body, ContactCoefficients};
 use super::incidence::{EndForce, PairForce, SecondEnds};
 use super::integrator::{drift_rotate, half_kick};
 use super::neighbors::{Drift, VerletList};
@@ -555,45 +556,28 @@ impl Simulation {
         parts.iter().sum()
     }
 
-    /// Stage 4: Hertz law of every candidate pair. Returns (energy, dissipated power, contacts).
+    /// Stage 4: Hertz law of every candidate pair, in SIMD lanes ([`super::contact_stage`]).
+    /// Returns (energy, dissipated power, contacts).
     fn compute_contacts(&mut self) -> (f64, f64, usize) {
         let p = &self.particles;
-        let list = &self.contacts;
-        let coeff = &self.particle_coeff;
-        let parts: Vec<(f64, f64, usize)> = self
+        let stage = ContactStage {
+            x: &p.x,
+            v: &p.v,
+            w: &p.w,
+            radius: &p.radius,
+            first: &self.contacts.first,
+            second: &self.contacts.second,
+            contact: &self.particle_coeff,
+        };
+        let parts: Vec<ContactSums> = self
             .contact_buffer
             .par_chunks_mut(CHUNK)
             .enumerate()
-            .map(|(c, out)| {
-                let (mut energy, mut power, mut count) = (0.0, 0.0, 0);
-                for (k, slot) in out.iter_mut().enumerate() {
-                    let pair = c * CHUNK + k;
-                    let (i, j) = (list.first[pair] as usize, list.second[pair] as usize);
-                    let body = |a: usize| Body {
-                        x: p.x[a],
-                        v: p.v[a],
-                        w: p.w[a],
-                        r: p.radius[a],
-                    };
-                    *slot = match hertz_contact(&body(i), &body(j), coeff) {
-                        Some(r) => {
-                            energy += r.energy;
-                            power += r.dissipation;
-                            count += 1;
-                            PairForce {
-                                force_j: r.force_j,
-                                torque: [r.torque_i, r.torque_j],
-                            }
-                        }
-                        None => PairForce::default(),
-                    };
-                }
-                (energy, power, count)
-            })
+            .map(|(c, out)| stage.run_chunk(c * CHUNK, out))
             .collect();
-        parts
-            .into_iter()
-            .fold((0.0, 0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+        parts.into_iter().fold((0.0, 0.0, 0), |a, b| {
+            (a.0 + b.energy, a.1 + b.dissipation, a.2 + b.contacts)
+        })
     }
 
     /// Stage 5: total force and torque per particle (bonds, contacts, plate), then the second
