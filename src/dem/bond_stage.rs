@@ -22,7 +22,8 @@ use glam::{DQuat, DVec3};
 use super::beam::{
     BeamFrames, BeamResponse, BeamTerms, BreakMode, beam_law, breaking_rule, surely_intact,
 };
-use super::hertz::{ContactCoefficients, contact_law};
+use super::contact_stage::lane_contact;
+use super::hertz::ContactCoefficients;
 use super::incidence::{EndForce, prefetch_line};
 use super::lanes::{F4, Lanes, Row, V3, rotate};
 use super::state::{Bonds, Particles, bond_normal};
@@ -448,25 +449,17 @@ impl<'a> BondStage<'a> {
         let active = overlap.select_gt(zero, allowed, zero);
         let (force, t_i, t_j) = if active.any_positive() {
             let xi_ = overlap.select_gt(zero, overlap, zero) * active;
-            let n = beam.direction;
-            let half = L::splat(0.5);
-            let arm_i = ri - half * xi_;
-            let arm_j = rj - half * xi_;
-            let (vi, vj): (V3<L>, V3<L>) =
-                unsafe { (vec3(flat3(self.v), i3), vec3(flat3(self.v), j3)) };
-            let (wi, wj): (V3<L>, V3<L>) =
-                unsafe { (vec3(flat3(self.w), i3), vec3(flat3(self.w), j3)) };
-            let v_rel =
-                (vj + wj.cross_fused(n.scale(-arm_j))) - (vi + wi.cross_fused(n.scale(arm_i)));
-            let c = contact_law(
-                n,
-                xi_,
-                ri * rj / (ri + rj),
-                v_rel,
-                arm_i,
-                arm_j,
-                self.contact,
-            );
+            // SAFETY: as for the gathers above.
+            let c = unsafe {
+                lane_contact(
+                    beam.direction,
+                    xi_,
+                    (ri, rj),
+                    (i3, j3),
+                    (self.v, self.w),
+                    self.contact,
+                )
+            };
             sums.add::<L, FULL>(at_sum, valid, c.energy * active, c.dissipation * active);
             res.contacts += active.count_positive();
             // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.

@@ -16,7 +16,7 @@
 use glam::DVec3;
 
 use super::bond_stage::{LaneSums, end_offsets, flat3, vec3};
-use super::hertz::{ContactCoefficients, contact_law};
+use super::hertz::{ContactCoefficients, ContactTerms, contact_law};
 use super::incidence::PairForce;
 use super::lanes::{F4, Lanes, V3};
 
@@ -171,14 +171,8 @@ impl ContactStage<'_> {
         let dist = dist2.sqrt();
         let n = d.scale(L::splat(1.0) / dist);
         let xi_ = active.select_gt(zero, reach - dist, zero);
-        let half = L::splat(0.5);
-        let (arm_i, arm_j) = (ri - half * xi_, rj - half * xi_);
-        let (vi, vj): (V3<L>, V3<L>) =
-            unsafe { (vec3(flat3(self.v), i3), vec3(flat3(self.v), j3)) };
-        let (wi, wj): (V3<L>, V3<L>) =
-            unsafe { (vec3(flat3(self.w), i3), vec3(flat3(self.w), j3)) };
-        let v_rel = (vj + wj.cross_fused(n.scale(-arm_j))) - (vi + wi.cross_fused(n.scale(arm_i)));
-        let c = contact_law(n, xi_, ri * rj / reach, v_rel, arm_i, arm_j, self.contact);
+        // SAFETY: as for the gathers above.
+        let c = unsafe { lane_contact(n, xi_, (ri, rj), (i3, j3), (self.v, self.w), self.contact) };
         let keep = |v: V3<L>| V3::select_gt(active, zero, v, V3::new(zero, zero, zero));
         let (force, t_i, t_j) = (keep(c.force_j), keep(c.torque_i), keep(c.torque_j));
         let energy = active.select_gt(zero, c.energy, zero);
@@ -193,6 +187,33 @@ impl ContactStage<'_> {
         }
         active.count_positive()
     }
+}
+
+/// The contact of lanes of pairs with unit normal `n` (i to j), overlap `xi` (0 where there
+/// is none) and radii `r`: the lever arms r - xi / 2, the relative velocity of the contact
+/// points from the ends' velocities and spins `vw` (gathered at the record offsets `at` of
+/// stride 3), the effective radius r_i r_j / (r_i + r_j), and [`contact_law`], as the scalar
+/// [`super::hertz::hertz_contact`] does. Shared by this stage and the bond kernel, whose
+/// bonded pairs' contacts are the same law.
+///
+/// # Safety
+/// As [`super::lanes::Lanes::gather_at`], for every record of `at` in `vw`'s arrays.
+#[inline(always)]
+pub(super) unsafe fn lane_contact<L: Lanes>(
+    n: V3<L>,
+    xi: L,
+    (ri, rj): (L, L),
+    (i3, j3): (L::Index, L::Index),
+    (v, w): (&[DVec3], &[DVec3]),
+    contact: &ContactCoefficients,
+) -> ContactTerms<L> {
+    let half = L::splat(0.5);
+    let (arm_i, arm_j) = (ri - half * xi, rj - half * xi);
+    // SAFETY (both gathers): forwarded to the caller.
+    let (vi, vj): (V3<L>, V3<L>) = unsafe { (vec3(flat3(v), i3), vec3(flat3(v), j3)) };
+    let (wi, wj): (V3<L>, V3<L>) = unsafe { (vec3(flat3(w), i3), vec3(flat3(w), j3)) };
+    let v_rel = (vj + wj.cross_fused(n.scale(-arm_j))) - (vi + wi.cross_fused(n.scale(arm_i)));
+    contact_law(n, xi, ri * rj / (ri + rj), v_rel, arm_i, arm_j, contact)
 }
 
 #[cfg(test)]
@@ -288,6 +309,7 @@ mod tests {
         );
         assert_eq!(sf.contacts, contacts);
         assert!((sf.energy - energy).abs() <= 1e-12 * scale);
-        assert!(power > 0.0 && (sf.dissipation - power).abs() <= 1e-9 * power);
+        // Every pair's dissipation is >= 0, so the total is the scale of its terms.
+        assert!(power > 0.0 && (sf.dissipation - power).abs() <= 1e-12 * power);
     }
 }
