@@ -196,12 +196,13 @@ pub fn beam_law<T: Real>(
     let q = yy.mul_add(h, g.e_i.cross_fused(g_i) + g.e_j.cross_fused(g_j));
     let q_perp = n.mul_add(-n.dot(q), q);
 
-    let force_j = -q_perp.mul_add(inv_len, n.scale(axial * eps));
+    let force_j = q_perp.mul_add(-inv_len, n.scale(-(axial * eps)));
     let yi_yj = g.y_i.dot(g.y_j);
     let w_i = n.mul_add(-yi_yj, g.y_j.scale(n.dot(g.y_i)));
     let w_j = g.y_i.mul_add(-n.dot(g.y_j), n.scale(yi_yj));
-    let torque_i = -w_i.mul_add(h, g.e_i.cross_fused(g_i.cross_fused(n)));
-    let torque_j = -w_j.mul_add(h, g.e_j.cross_fused(g_j.cross_fused(n)));
+    let minus_h = -h;
+    let torque_i = w_i.mul_add(minus_h, g.e_i.cross_fused(n.cross_fused(g_i)));
+    let torque_j = w_j.mul_add(minus_h, g.e_j.cross_fused(n.cross_fused(g_j)));
 
     let half = T::splat(0.5);
     let (bi2, bj2) = (b_i.dot(b_i), b_j.dot(b_j));

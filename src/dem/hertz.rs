@@ -100,7 +100,7 @@ pub fn hertz_contact(a: &Body, b: &Body, c: &ContactCoefficients) -> Option<Cont
     let r_eff = a.r * b.r / reach;
     let arm_a = a.r - 0.5 * xi;
     let arm_b = b.r - 0.5 * xi;
-    let v_rel = (b.v + b.w.cross(-arm_b * n)) - (a.v + a.w.cross(arm_a * n));
+    let v_rel = (b.v - a.v) - (arm_b * b.w + arm_a * a.w).cross(n);
     Some(contact_response(n, xi, r_eff, v_rel, arm_a, arm_b, c))
 }
 
@@ -182,14 +182,16 @@ pub fn contact_law<T: Real>(
     if excess.any_positive() {
         coef = excess.select_gt(zero, cap / speed2.sqrt(), coef);
     }
-    let f_t = v_t.scale(-coef);
-    let force_j = n.mul_add(normal, f_t);
+    // F_t = -coef v_t. Both torques are -a (n x F_t) = (coef a) (n x v_t), and the friction
+    // power is F_t . v_t = -coef |v_t|^2.
+    let force_j = v_t.mul_add(-coef, n.scale(normal));
+    let spin = n.cross_fused(v_t);
     ContactTerms {
         force_j,
-        torque_i: n.scale(arm_i).cross_fused(-f_t),
-        torque_j: n.scale(-arm_j).cross_fused(f_t),
+        torque_i: spin.scale(coef * arm_i),
+        torque_j: spin.scale(coef * arm_j),
         energy: T::splat(0.4) * elastic * xi,
-        dissipation: -damping_n.mul_add(v_n, f_t.dot(v_t)),
+        dissipation: coef.mul_add(speed2, -(damping_n * v_n)),
         normal_force: normal,
     }
 }

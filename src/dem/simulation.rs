@@ -31,8 +31,10 @@ use crate::{Error, Result};
 const CHUNK: usize = 2048;
 
 /// How many particles ahead the gather prefetches its bond and contact slots
-/// ([`Incidence::prefetch`]; 4, 8 and 16 measured, 8 the fastest by a little).
-const PREFETCH_AHEAD: usize = 8;
+/// ([`Incidence::prefetch`]). 4, 8 and 16 measured in the third session, 8 the fastest by a
+/// little; in the eighth (quieter host, `shatter bench`, 12.7 mm, one thread, both builds at
+/// once), 16, 24 and 32 gave the gather 3-8% less time than 8, and 4 was 20% slower.
+const PREFETCH_AHEAD: usize = 16;
 
 /// Broken bond slots are compacted out at a neighbour rebuild once they exceed this fraction
 /// (compaction moves every bond array; below it, the broken slots cost little).
