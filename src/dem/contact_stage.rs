@@ -212,7 +212,8 @@ pub(super) unsafe fn lane_contact<L: Lanes>(
     // SAFETY (both gathers): forwarded to the caller.
     let (vi, vj): (V3<L>, V3<L>) = unsafe { (vec3(flat3(v), i3), vec3(flat3(v), j3)) };
     let (wi, wj): (V3<L>, V3<L>) = unsafe { (vec3(flat3(w), i3), vec3(flat3(w), j3)) };
-    // v_c,j - v_c,i = (v_j - w_j x a_j n) - (v_i + w_i x a_i n) = (v_j - v_i) - (a_j w_j + a_i w_i) x n.
+    // v_c,j - v_c,i = (v_j - w_j x a_j n) - (v_i + w_i x a_i n)
+    //               = (v_j - v_i) - (a_j w_j + a_i w_i) x n.
     let v_rel = (vj - vi) - wj.mul_add(arm_j, wi.scale(arm_i)).cross_fused(n);
     contact_law(n, xi, ri * rj / (ri + rj), v_rel, arm_i, arm_j, contact)
 }
