@@ -12,8 +12,7 @@ use shatter::impact::{Impact, ImpactSpeed};
 use shatter::output::{
     ThermoWriter, VtkSeries, write_breaks, write_fragments, write_params, write_summary,
 };
-use shatter::params::Params;
-use shatter::sample::{Sample, amorphous, io, multiphase, orientation::parse_orientation};
+use shatter::sample::{amorphous, io, multiphase, orientation::parse_orientation};
 
 use super::sample::{CrystallineArgs, load_params};
 
@@ -72,16 +71,7 @@ fn gcd(a: u64, b: u64) -> u64 {
     if b == 0 { a } else { gcd(b, a % b) }
 }
 
-/// Below this many bonds, `impact` without `--threads` runs on one thread: a sample this small
-/// fits one core's cache, and a second thread costs more in moving particle data between the
-/// cores and waking up at every stage than it saves (`shatter bench`, eighth session of issue 6
-/// in BENCHMARKS.md: at 6,612 bonds two threads were 41-43% slower than one, at 10,908 and
-/// 23,826 within 8% of it either way, at 57,792 1.5x faster). Results do not depend on it.
-pub const ONE_THREAD_BONDS: usize = 30_000;
-
-/// `threads_given`: whether `--threads` was set (otherwise small samples run on one thread,
-/// [`ONE_THREAD_BONDS`]).
-pub fn run(a: ImpactArgs, threads_given: bool) -> anyhow::Result<()> {
+pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     let mut params = load_params(&a.generator.params)?;
     if let Some(t) = a.max_time_us {
         anyhow::ensure!(
@@ -129,22 +119,13 @@ pub fn run(a: ImpactArgs, threads_given: bool) -> anyhow::Result<()> {
             ),
         },
     };
-    if !threads_given && rayon::current_num_threads() > 1 && sample.bonds.len() < ONE_THREAD_BONDS {
-        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-        return one.install(|| simulate(&a, params, &sample, source));
-    }
-    simulate(&a, params, &sample, source)
-}
-
-/// The impact of `sample` with `params`, written to `a.out`.
-fn simulate(a: &ImpactArgs, params: Params, sample: &Sample, source: String) -> anyhow::Result<()> {
     let orientation = parse_orientation(&a.orientation)?;
     let speed = match (a.energy_j, a.velocity_m_s) {
         (Some(k), _) => ImpactSpeed::Energy(k),
         (None, Some(v)) => ImpactSpeed::Velocity(v),
         (None, None) => ImpactSpeed::Velocity(120.0),
     };
-    let mut impact = Impact::prepare(sample, &params, speed, orientation, a.seed)?;
+    let mut impact = Impact::prepare(&sample, &params, speed, orientation, a.seed)?;
     let dt = params.run.time_step_s;
     let snapshot_every = match a.snapshot_every_us {
         Some(t) => {
@@ -165,7 +146,7 @@ fn simulate(a: &ImpactArgs, params: Params, sample: &Sample, source: String) -> 
         .with_context(|| format!("creating the output folder {}", a.out.display()))?;
     write_params(&a.out, &impact.sim.params)?;
     let mut thermo = ThermoWriter::create(&a.out)?;
-    let mut vtk = VtkSeries::create(&a.out.join("vtk"), sample, &impact.sim.particles.x)?;
+    let mut vtk = VtkSeries::create(&a.out.join("vtk"), &sample, &impact.sim.particles.x)?;
     let mut thermo_time = None;
 
     let bar = progress_bar(params.run.max_time_s);

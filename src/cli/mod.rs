@@ -14,8 +14,7 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(version, about, long_about = None)]
 struct Cli {
-    /// Worker threads (default: all cores; `impact` runs a sample of fewer than 30,000 bonds on
-    /// one, which is faster there). Results do not depend on it.
+    /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, global = true)]
     threads: Option<usize>,
     #[command(subcommand)]
@@ -63,7 +62,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
     let pool = pool.build()?;
     pool.install(|| match cli.command {
-        Command::Impact(a) => impact::run(a, cli.threads.is_some()),
+        Command::Impact(a) => impact::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Campaign(a) => campaign::run(a, rayon::current_num_threads()),

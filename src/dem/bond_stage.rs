@@ -111,7 +111,7 @@ struct FirstEnds<'s> {
 
 thread_local! {
     /// Each worker's rows for [`FirstEnds`], grown to the largest chunk it has run: 64 bytes
-    /// per particle the chunk owns (about 350 for 2,048 slots of an hcp sample).
+    /// per particle the chunk owns (about 90 for 512 slots of an hcp sample).
     static ROWS: std::cell::RefCell<Vec<Row>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
