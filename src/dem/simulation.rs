@@ -32,11 +32,11 @@ use crate::{Error, Result};
 /// 512 rather than 2,048: with larger units a worker that finishes its share of a stage
 /// early idles long enough to fall asleep, and waking it at the next stage costs about as
 /// much as a small sample's whole step on this VM. With 512, `shatter bench` on 2 threads was
-/// 13-20% faster at 6 mm (15.9-16.4 against 18.2-23.8 ns/bond-step), as fast or faster at
-/// 12.7 mm, and equal on one thread; the default run takes 4.2 s on 2 threads against 6.6 s
-/// (BENCHMARKS.md, eighth session of issue 6). Trajectories do not depend on it: a particle's
-/// bond slots all lie in one unit. Only the grouping of the energy diagnostics' partial sums
-/// does.
+/// 10-20% faster at 6 mm (15.9-16.4 against 18.2-23.8 ns/bond-step), within noise at 10.19
+/// and 12.7 mm (3% slower to 5% faster), and equal on one thread; the default run takes
+/// 3.75 s on 2 threads against 6.6 s (BENCHMARKS.md, eighth session of issue 6).
+/// Trajectories do not depend on it: a particle's bond slots all lie in one unit. Only the
+/// grouping of the energy diagnostics' partial sums does.
 const CHUNK: usize = 512;
 
 /// How many particles ahead the gather prefetches its bond and contact slots
