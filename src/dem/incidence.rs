@@ -111,6 +111,11 @@ impl SecondEnds {
         prefetch_row(&self.offsets, &self.slots, p, buffer, |k| k as usize);
     }
 
+    /// The slots whose second end is particle `p`, in slot order.
+    pub fn slots(&self, p: usize) -> &[u32] {
+        &self.slots[self.offsets[p] as usize..self.offsets[p + 1] as usize]
+    }
+
     /// `start` (the particle's first-end sums) plus the force and torque of its second-end
     /// slots, added in slot order.
     #[inline]

@@ -45,7 +45,13 @@ pub const DENSE_CELLS_PER_POINT: i64 = 8;
 impl CellGrid {
     /// Bins `points` into cells of side `cell` (m, > 0).
     pub fn new(points: &[DVec3], cell: f64) -> Self {
-        let keys: Vec<(i64, i64, i64)> = points.iter().map(|p| Self::key(*p, cell)).collect();
+        // In parallel (units of at least 4,096 points): at a rebuild of the paper-size sample
+        // this loop took as long as the rest of the binning.
+        let keys: Vec<(i64, i64, i64)> = points
+            .par_iter()
+            .with_min_len(4096)
+            .map(|p| Self::key(*p, cell))
+            .collect();
         let (mut lo, mut hi) = (
             (i64::MAX, i64::MAX, i64::MAX),
             (i64::MIN, i64::MIN, i64::MIN),

@@ -453,32 +453,29 @@ impl Simulation {
             self.bond_chunks = chunk_bounds(&self.bonds.i, n, CHUNK);
             self.bond_buffer.truncate(self.bonds.len());
         }
-        // Each slot's second particle, listed under its first (pairs come with i < j).
+        // Slots are sorted by first end (pairs come with i < j), so each particle's second ends
+        // are one run of `bonds.j`, from offsets[i] to offsets[i + 1].
         let n = self.particles.len();
+        let b = &self.bonds;
         let mut offsets = vec![0u32; n + 1];
-        for &i in &self.bonds.i {
+        for &i in &b.i {
             offsets[i as usize + 1] += 1;
         }
         for k in 0..n {
             offsets[k + 1] += offsets[k];
         }
-        let mut cursor = offsets.clone();
-        let mut partners = vec![0u32; self.bonds.len()];
-        let mut intact = vec![0u8; n];
-        for ((&i, &j), &broken) in self
-            .bonds
-            .i
-            .iter()
-            .zip(&self.bonds.j)
-            .zip(&self.bonds.broken)
-        {
-            partners[cursor[i as usize] as usize] = j;
-            cursor[i as usize] += 1;
-            if !broken {
-                intact[i as usize] = intact[i as usize].saturating_add(1);
-                intact[j as usize] = intact[j as usize].saturating_add(1);
-            }
-        }
+        // Intact bonds per particle, as first end and as second end.
+        let ends = &self.bond_incidence;
+        let intact: Vec<u8> = (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|p| {
+                let first = (offsets[p]..offsets[p + 1]).filter(|&k| !b.broken[k as usize]);
+                let second = ends.slots(p).iter().filter(|&&k| !b.broken[k as usize]);
+                u8::try_from(first.count() + second.count()).unwrap_or(u8::MAX)
+            })
+            .collect();
+        let partners = &b.j;
         self.contacts = VerletList::build_with_clearance(
             &self.particles.x,
             &self.particles.radius,
