@@ -9,6 +9,7 @@
 use glam::{DQuat, DVec3};
 
 use crate::analysis::{Fragment, FragmentStats, find_fragments};
+use crate::dem::workers::with_workers_awake;
 use crate::dem::{Simulation, Thermo};
 use crate::output::Summary;
 use crate::params::Params;
@@ -149,30 +150,33 @@ impl Impact {
         let initial = self.sim.thermo();
         observe(&self.sim, &initial)?;
         let mut last = initial;
-        let end_reason = loop {
-            if let Some(t0) = self.sim.first_contact {
-                // Quiet: at least `quiet` since first contact, and at most `allowed` breaks
-                // less than `quiet` ago (none, by default: then this is "no break for
-                // `quiet`", t - max(first contact, last break) >= quiet).
-                let breaks = &self.sim.breaks;
-                let now = self.sim.time;
-                while window < breaks.len() && now - breaks[window].time >= quiet - 0.5 * dt {
-                    window += 1;
+        // The other workers poll for work between the stages instead of falling asleep.
+        let end_reason = with_workers_awake(|| -> Result<EndReason> {
+            Ok(loop {
+                if let Some(t0) = self.sim.first_contact {
+                    // Quiet: at least `quiet` since first contact, and at most `allowed` breaks
+                    // less than `quiet` ago (none, by default: then this is "no break for
+                    // `quiet`", t - max(first contact, last break) >= quiet).
+                    let breaks = &self.sim.breaks;
+                    let now = self.sim.time;
+                    while window < breaks.len() && now - breaks[window].time >= quiet - 0.5 * dt {
+                        window += 1;
+                    }
+                    if now - t0 >= quiet - 0.5 * dt && breaks.len() - window <= allowed {
+                        break EndReason::Quiet;
+                    }
                 }
-                if now - t0 >= quiet - 0.5 * dt && breaks.len() - window <= allowed {
-                    break EndReason::Quiet;
+                if self.sim.time >= max_time - 0.5 * dt {
+                    break EndReason::MaxTime;
                 }
-            }
-            if self.sim.time >= max_time - 0.5 * dt {
-                break EndReason::MaxTime;
-            }
-            self.sim.step();
-            if self.sim.steps.is_multiple_of(thermo_every) {
-                let th = self.thermo_checked()?;
-                observe(&self.sim, &th)?;
-                last = th;
-            }
-        };
+                self.sim.step();
+                if self.sim.steps.is_multiple_of(thermo_every) {
+                    let th = self.thermo_checked()?;
+                    observe(&self.sim, &th)?;
+                    last = th;
+                }
+            })
+        })?;
         // The last row is written once, whether or not the final step is a thermo step.
         let final_thermo = if last.time == self.sim.time {
             last

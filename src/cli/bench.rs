@@ -20,6 +20,7 @@ use clap::Args;
 use glam::DQuat;
 
 use shatter::dem::StageTimes;
+use shatter::dem::workers::with_workers_awake;
 use shatter::impact::{Impact, ImpactSpeed};
 use shatter::params::Params;
 use shatter::sample::Sample;
@@ -165,10 +166,13 @@ fn time_case(
         }
         imp.sim.timers = StageTimes::default();
         let broken0 = imp.sim.broken_bonds();
+        // As `Impact::run` steps: the other workers poll for work instead of sleeping.
         let start = Instant::now();
-        for _ in 0..steps {
-            imp.sim.step();
-        }
+        with_workers_awake(|| {
+            for _ in 0..steps {
+                imp.sim.step();
+            }
+        });
         let wall = start.elapsed().as_secs_f64();
         Ok(Row {
             label: label.to_string(),

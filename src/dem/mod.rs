@@ -15,6 +15,7 @@ pub mod simulation;
 pub mod stability;
 pub mod state;
 pub mod thresholds;
+pub mod workers;
 
 pub use forces::{BondForce, ContactForce};
 pub use simulation::{BreakEvent, Ledger, Simulation, StageTimes, Thermo};
