@@ -36,7 +36,8 @@ use crate::{Error, Result};
 /// and 12.7 mm (3% slower to 5% faster), and equal on one thread; the default run takes
 /// 3.75 s on 2 threads against 6.6 s (BENCHMARKS.md, eighth session of issue 6).
 /// Trajectories do not depend on it: a particle's bond slots all lie in one unit. Only the
-/// grouping of the energy diagnostics' partial sums does.
+/// grouping of the energy diagnostics' partial sums does. (Those measurements predate the
+/// polling workers of [`super::workers`], which keep an idle worker awake through a run.)
 const CHUNK: usize = 512;
 
 /// How many particles ahead the gather prefetches its bond and contact slots
