@@ -585,7 +585,7 @@ pub(super) fn flat3(v: &[DVec3]) -> &[f64] {
 
 /// The f64 components (x, y, z, w) of an array of quaternions, in order.
 #[inline(always)]
-fn flat4(q: &[DQuat]) -> &[f64] {
+pub(super) fn flat4(q: &[DQuat]) -> &[f64] {
     // SAFETY: DQuat is four f64 (x, y, z, w) with no padding.
     unsafe { std::slice::from_raw_parts(q.as_ptr().cast::<f64>(), 4 * q.len()) }
 }
@@ -611,7 +611,7 @@ pub(super) unsafe fn vec3<L: Lanes>(flat: &[f64], idx: L::Index) -> V3<L> {
 /// # Safety
 /// As [`Lanes::gather_at`].
 #[inline(always)]
-unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
+pub(super) unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
     // SAFETY: forwarded to the caller.
     unsafe {
         (

@@ -11,8 +11,16 @@
 //!
 //! The scheme is second order, time-reversible and symplectic for the translational part; the
 //! energy error stays bounded, of order (omega dt)^2 for the fastest mode omega.
+//!
+//! The step pipeline runs stage 1 through [`FirstHalf`]: [`half_kick`] and [`drift_rotate`]
+//! of four or eight particles at a time in SIMD lanes, with the scalar functions' operations
+//! in their order, so that the results are the same bits.
 
 use glam::{DQuat, DVec3};
+
+use super::bond_stage::{flat3, flat4, quat, vec3};
+use super::lanes::{F4, Lanes, V3};
+use super::neighbors::Drift;
 
 /// Half kick (stages 1 and 4): `half_dt` = dt / 2.
 #[inline]
@@ -53,9 +61,441 @@ pub fn drift_rotate(x: &mut DVec3, q: &mut DQuat, v: DVec3, w: DVec3, dt: f64) {
     *q = r * (1.5 - 0.5 * r.length_squared());
 }
 
+/// Stage 1 of a chunk of particles: [`half_kick`] and [`drift_rotate`] of each, with its
+/// displacement since the Verlet build added to the staleness summary ([`Drift`]).
+///
+/// Four or eight particles at a time in SIMD lanes, with the operations of the scalar
+/// functions in their order and no fused multiply-add, so every lane gives the scalar result
+/// bit for bit (a test checks it). A group in which some particle turns by more than the
+/// Taylor range of [`drift_rotate`], or holds a value that is not finite, runs the scalar
+/// functions instead, as does the chunk's remainder.
+pub struct FirstHalf<'a> {
+    /// Forces, N.
+    pub f: &'a [DVec3],
+    /// Torques, N m.
+    pub t: &'a [DVec3],
+    /// 1 / m.
+    pub inv_mass: &'a [f64],
+    /// 1 / I.
+    pub inv_inertia: &'a [f64],
+    /// Positions at the last Verlet build.
+    pub reference: &'a [DVec3],
+    /// Free particles' clearances (0 for ordinary ones).
+    pub clearance: &'a [f32],
+    /// The staleness test's shift u.
+    pub shift: DVec3,
+    /// Time step, s.
+    pub dt: f64,
+}
+
+impl FirstHalf<'_> {
+    /// Particles `base..base + x.len()`, whose positions, orientations, velocities and spins
+    /// are `x`, `q`, `v` and `w`; returns their [`Drift`].
+    pub fn run_chunk(
+        &self,
+        base: usize,
+        x: &mut [DVec3],
+        q: &mut [DQuat],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+    ) -> Drift {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
+                return unsafe { self.run_chunk_avx512(base, x, q, v, w) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+                return unsafe { self.run_chunk_avx2(base, x, q, v, w) };
+            }
+        }
+        self.chunk::<F4>(base, x, q, v, w)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn run_chunk_avx2(
+        &self,
+        base: usize,
+        x: &mut [DVec3],
+        q: &mut [DQuat],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+    ) -> Drift {
+        self.chunk::<super::lanes::F4Avx>(base, x, q, v, w)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    fn run_chunk_avx512(
+        &self,
+        base: usize,
+        x: &mut [DVec3],
+        q: &mut [DQuat],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+    ) -> Drift {
+        self.chunk::<super::lanes::F8Avx512>(base, x, q, v, w)
+    }
+
+    /// The scalar functions alone, for testing the lanes against.
+    pub fn run_chunk_scalar(
+        &self,
+        base: usize,
+        x: &mut [DVec3],
+        q: &mut [DQuat],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+    ) -> Drift {
+        let mut drift = Drift::default();
+        for k in 0..x.len() {
+            self.one(
+                base + k,
+                (&mut x[k], &mut q[k], &mut v[k], &mut w[k]),
+                &mut drift,
+            );
+        }
+        drift
+    }
+
+    #[inline(always)]
+    fn one(&self, a: usize, (x, q, v, w): Body<'_>, drift: &mut Drift) {
+        let half_dt = 0.5 * self.dt;
+        half_kick(
+            v,
+            w,
+            self.f[a],
+            self.t[a],
+            self.inv_mass[a],
+            self.inv_inertia[a],
+            half_dt,
+        );
+        drift_rotate(x, q, *v, *w, self.dt);
+        drift.add(*x - self.reference[a], self.shift, self.clearance[a]);
+    }
+
+    #[inline(always)]
+    fn chunk<L: Lanes>(
+        &self,
+        base: usize,
+        x: &mut [DVec3],
+        q: &mut [DQuat],
+        v: &mut [DVec3],
+        w: &mut [DVec3],
+    ) -> Drift {
+        let n = x.len();
+        // The unchecked gathers in `group` rely on these bounds, checked once per chunk.
+        assert!(q.len() == n && v.len() == n && w.len() == n);
+        assert!(base + n <= self.f.len() && base + n <= self.t.len());
+        assert!(base + n <= self.inv_mass.len() && base + n <= self.inv_inertia.len());
+        assert!(base + n <= self.reference.len() && base + n <= self.clearance.len());
+        assert!(
+            4 * self.f.len() < i32::MAX as usize,
+            "too many particles for 32-bit gathers"
+        );
+        let mut drift = Drift::default();
+        let mut lanes = LaneDrift::<L>::new();
+        let mut k = 0;
+        while k + L::N <= n {
+            if !self.group::<L>(base, k, (x, q, v, w), &mut lanes) {
+                for m in k..k + L::N {
+                    self.one(
+                        base + m,
+                        (&mut x[m], &mut q[m], &mut v[m], &mut w[m]),
+                        &mut drift,
+                    );
+                }
+            }
+            k += L::N;
+        }
+        for m in k..n {
+            self.one(
+                base + m,
+                (&mut x[m], &mut q[m], &mut v[m], &mut w[m]),
+                &mut drift,
+            );
+        }
+        lanes.merge_into(drift)
+    }
+
+    /// Particles `k..k + L::N` of the chunk (`base + k..` in the global arrays); false, with
+    /// nothing written, where the scalar functions must take the group.
+    #[inline(always)]
+    fn group<L: Lanes>(
+        &self,
+        base: usize,
+        k: usize,
+        (x, q, v, w): Bodies<'_>,
+        drift: &mut LaneDrift<L>,
+    ) -> bool {
+        let local = L::lanes(|l| k + l);
+        let global = L::lanes(|l| base + k + l);
+        let (c3, c4, g3) = (
+            L::index(&local, 3),
+            L::index(&local, 4),
+            L::index(&global, 3),
+        );
+        // SAFETY (gathers and loads): `chunk` asserted the lengths, and k + L::N <= x.len().
+        let (f, t, mut vk, mut wk, xk) = unsafe {
+            (
+                vec3::<L>(flat3(self.f), g3),
+                vec3::<L>(flat3(self.t), g3),
+                vec3::<L>(flat3(v), c3),
+                vec3::<L>(flat3(w), c3),
+                vec3::<L>(flat3(x), c3),
+            )
+        };
+        let (inv_m, inv_i) = unsafe {
+            (
+                L::load(self.inv_mass, base + k),
+                L::load(self.inv_inertia, base + k),
+            )
+        };
+        // half_kick: v += (half_dt / m) F, w += (half_dt / I) T.
+        let half_dt = L::splat(0.5 * self.dt);
+        let (km, ki) = (half_dt * inv_m, half_dt * inv_i);
+        vk = V3::new(vk.x + km * f.x, vk.y + km * f.y, vk.z + km * f.z);
+        wk = V3::new(wk.x + ki * t.x, wk.y + ki * t.y, wk.z + ki * t.z);
+        // drift_rotate: x += dt v; the rotation's half angle vector and its square.
+        let dt = L::splat(self.dt);
+        let xn = V3::new(xk.x + dt * vk.x, xk.y + dt * vk.y, xk.z + dt * vk.z);
+        let h = L::splat(0.5 * self.dt);
+        let half = V3::new(h * wk.x, h * wk.y, h * wk.z);
+        let h2 = half.x * half.x + half.y * half.y + half.z * half.z;
+        if !(L::splat(1e-4) - h2).all_positive() {
+            return false;
+        }
+        let (one, h2h2) = (L::splat(1.0), h2 * h2);
+        let c = one - h2 / L::splat(2.0) + h2h2 / L::splat(24.0);
+        let s = one - h2 / L::splat(6.0) + h2h2 / L::splat(120.0);
+        let (x0, y0, z0, w0) = (s * half.x, s * half.y, s * half.z, c);
+        // SAFETY: as above.
+        let (qv, qw) = unsafe { quat::<L>(flat4(q), c4) };
+        let (x1, y1, z1, w1) = (qv.x, qv.y, qv.z, qw);
+        // glam's DQuat product (rotation * q), term by term.
+        let rx = w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1;
+        let ry = w0 * y1 - x0 * z1 + y0 * w1 + z0 * x1;
+        let rz = w0 * z1 + x0 * y1 - y0 * x1 + z0 * w1;
+        let rw = w0 * w1 - x0 * x1 - y0 * y1 - z0 * z1;
+        let norm = L::splat(1.5) - L::splat(0.5) * (rx * rx + ry * ry + rz * rz + rw * rw);
+        // A lane that does not turn keeps its orientation untouched.
+        let zero = L::splat(0.0);
+        let keep = |new: L, old: L| h2.select_gt(zero, new * norm, old);
+        let qn = (keep(rx, x1), keep(ry, y1), keep(rz, z1), keep(rw, w1));
+        let (vx, vy, vz) = (vk.x.to_array(), vk.y.to_array(), vk.z.to_array());
+        let (wx, wy, wz) = (wk.x.to_array(), wk.y.to_array(), wk.z.to_array());
+        let (px, py, pz) = (xn.x.to_array(), xn.y.to_array(), xn.z.to_array());
+        let (qx, qy, qz, qw) = (
+            qn.0.to_array(),
+            qn.1.to_array(),
+            qn.2.to_array(),
+            qn.3.to_array(),
+        );
+        for l in 0..L::N {
+            let m = k + l;
+            v[m] = DVec3::new(vx[l], vy[l], vz[l]);
+            w[m] = DVec3::new(wx[l], wy[l], wz[l]);
+            x[m] = DVec3::new(px[l], py[l], pz[l]);
+            q[m] = DQuat::from_xyzw(qx[l], qy[l], qz[l], qw[l]);
+        }
+        // Drift::add in lanes: d = x - x_ref, measured against the shift.
+        // SAFETY: as above.
+        let reference = unsafe { vec3::<L>(flat3(self.reference), g3) };
+        let clearance = L::from_array(L::lanes(|l| f64::from(self.clearance[base + k + l])));
+        let d = V3::new(xn.x - reference.x, xn.y - reference.y, xn.z - reference.z);
+        drift.add(d, self.shift, clearance);
+        true
+    }
+}
+
+/// A [`Drift`] per SIMD lane, with the scalar rules in lanes: min and max of the box, the two
+/// largest ordinary |d - u|^2 (t2 = max(t2, min(t1, a)), t1 = max(t1, a), which keeps the same
+/// two values as `Drift`'s), and the largest free 2 |d - u| - c. All of them are max and min
+/// only, so merging the lanes gives the summary of the scalar pass.
+struct LaneDrift<L: Lanes> {
+    lo: V3<L>,
+    hi: V3<L>,
+    t1: L,
+    t2: L,
+    free: L,
+}
+
+impl<L: Lanes> LaneDrift<L> {
+    #[inline(always)]
+    fn new() -> Self {
+        let (inf, zero) = (L::splat(f64::INFINITY), L::splat(0.0));
+        Self {
+            lo: V3::new(inf, inf, inf),
+            hi: V3::new(-inf, -inf, -inf),
+            t1: zero,
+            t2: zero,
+            free: -inf,
+        }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, d: V3<L>, u: DVec3, clearance: L) {
+        self.lo = V3::new(self.lo.x.min(d.x), self.lo.y.min(d.y), self.lo.z.min(d.z));
+        self.hi = V3::new(self.hi.x.max(d.x), self.hi.y.max(d.y), self.hi.z.max(d.z));
+        let e = V3::new(
+            d.x - L::splat(u.x),
+            d.y - L::splat(u.y),
+            d.z - L::splat(u.z),
+        );
+        let a2 = e.x * e.x + e.y * e.y + e.z * e.z;
+        let zero = L::splat(0.0);
+        // Ordinary lanes (clearance 0) feed the top two; free ones (clearance > 0) the excess.
+        let ordinary = clearance.select_gt(zero, zero, a2);
+        self.t2 = self.t2.max(self.t1.min(ordinary));
+        self.t1 = self.t1.max(ordinary);
+        let excess = L::splat(2.0) * a2.sqrt() - clearance;
+        self.free = self
+            .free
+            .max(clearance.select_gt(zero, excess, L::splat(f64::NEG_INFINITY)));
+    }
+
+    fn merge_into(self, mut drift: Drift) -> Drift {
+        let (lo, hi) = (
+            (
+                self.lo.x.to_array(),
+                self.lo.y.to_array(),
+                self.lo.z.to_array(),
+            ),
+            (
+                self.hi.x.to_array(),
+                self.hi.y.to_array(),
+                self.hi.z.to_array(),
+            ),
+        );
+        let (t1, t2, free) = (self.t1.to_array(), self.t2.to_array(), self.free.to_array());
+        for l in 0..L::N {
+            drift = drift.merge(Drift::from_parts(
+                DVec3::new(lo.0[l], lo.1[l], lo.2[l]),
+                DVec3::new(hi.0[l], hi.1[l], hi.2[l]),
+                (t1[l], t2[l]),
+                free[l],
+            ));
+        }
+        drift
+    }
+}
+
+/// One particle's position, orientation, velocity and spin.
+type Body<'a> = (&'a mut DVec3, &'a mut DQuat, &'a mut DVec3, &'a mut DVec3);
+
+/// A chunk's positions, orientations, velocities and spins.
+type Bodies<'a> = (
+    &'a mut [DVec3],
+    &'a mut [DQuat],
+    &'a mut [DVec3],
+    &'a mut [DVec3],
+);
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_half_in_lanes_is_bit_identical_to_the_scalar_functions() {
+        // 45 particles: five full groups of eight and a remainder; spins from zero (no
+        // rotation: q must stay untouched) through the Taylor range to a few large ones
+        // (their groups take the scalar path), free and ordinary particles.
+        let n = 45;
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut vec = |s: f64| DVec3::new(rnd() * s, rnd() * s, rnd() * s);
+        let f: Vec<DVec3> = (0..n).map(|_| vec(1e-2)).collect();
+        // No torque where there is no spin, so that those particles do not turn at all.
+        let t: Vec<DVec3> = (0..n)
+            .map(|k| if k % 9 == 0 { DVec3::ZERO } else { vec(1e-9) })
+            .collect();
+        let x0: Vec<DVec3> = (0..n).map(|_| vec(1e-2)).collect();
+        let reference: Vec<DVec3> = x0.iter().map(|&p| p + vec(1e-4)).collect();
+        let v0: Vec<DVec3> = (0..n).map(|_| vec(100.0)).collect();
+        let w0: Vec<DVec3> = (0..n)
+            .map(|k| match k % 9 {
+                0 => DVec3::ZERO,
+                4 if k > 30 => vec(1e7),
+                _ => vec(1e5),
+            })
+            .collect();
+        let q0: Vec<DQuat> = (0..n)
+            .map(|k| DQuat::from_scaled_axis(DVec3::new(0.3, -0.2, 0.1) * k as f64).normalize())
+            .collect();
+        let inv_mass: Vec<f64> = (0..n).map(|k| 1e5 * (1.0 + k as f64 * 0.01)).collect();
+        let inv_inertia: Vec<f64> = (0..n).map(|k| 1e12 * (1.0 + k as f64 * 0.02)).collect();
+        let clearance: Vec<f32> = (0..n)
+            .map(|k| if k % 5 == 2 { 1e-3 } else { 0.0 })
+            .collect();
+        let stage = FirstHalf {
+            f: &f,
+            t: &t,
+            inv_mass: &inv_mass,
+            inv_inertia: &inv_inertia,
+            reference: &reference,
+            clearance: &clearance,
+            shift: DVec3::new(1e-6, -2e-6, 3e-6),
+            dt: 1e-8,
+        };
+        type State = (Vec<DVec3>, Vec<DQuat>, Vec<DVec3>, Vec<DVec3>);
+        let run = |go: &dyn Fn(&mut State) -> Drift| {
+            let mut s = (x0.clone(), q0.clone(), v0.clone(), w0.clone());
+            let d = go(&mut s);
+            (s, d)
+        };
+        let (want, dw) =
+            run(&|s| stage.run_chunk_scalar(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3));
+        let mut paths: Vec<(&str, (State, Drift))> = vec![
+            (
+                "dispatch",
+                run(&|s| stage.run_chunk(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3)),
+            ),
+            (
+                "portable",
+                run(&|s| stage.chunk::<F4>(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3)),
+            ),
+        ];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: AVX2 and FMA are available, checked just above.
+            let avx2 = run(&|s| unsafe {
+                stage.run_chunk_avx2(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3)
+            });
+            paths.push(("avx2", avx2));
+        }
+        let bits3 = |v: &[DVec3]| {
+            v.iter()
+                .flat_map(|p| p.to_array().map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        let bits4 = |v: &[DQuat]| {
+            v.iter()
+                .flat_map(|p| p.to_array().map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        for (name, (got, dg)) in &paths {
+            assert_eq!(bits3(&got.0), bits3(&want.0), "{name}: x");
+            assert_eq!(bits4(&got.1), bits4(&want.1), "{name}: q");
+            assert_eq!(bits3(&got.2), bits3(&want.2), "{name}: v");
+            assert_eq!(bits3(&got.3), bits3(&want.3), "{name}: w");
+            assert_eq!(dg, &dw, "{name}: drift summary");
+        }
+        // The scene covers what it claims: untouched orientations, large turns, free particles.
+        assert_eq!(want.1[0], q0[0]);
+        assert!(w0.iter().any(|w| (0.5e-8 * *w).length_squared() >= 1e-4));
+        assert!(clearance.iter().any(|&c| c > 0.0));
+    }
 
     #[test]
     fn harmonic_oscillator_energy_is_bounded_and_second_order() {

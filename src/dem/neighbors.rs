@@ -635,7 +635,7 @@ fn round_down(c: f64) -> f32 {
 /// which lets it summarise the displacements in the same pass that moves the particles.
 /// Partial summaries merge with max/min only, so the result does not depend on how the
 /// particles were split.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Drift {
     lo: DVec3,
     hi: DVec3,
@@ -679,6 +679,13 @@ impl Drift {
         } else {
             (t.0, t.1.max(d2))
         };
+    }
+
+    /// The summary of displacements whose box is `lo..hi`, whose two largest ordinary
+    /// |d - u|^2 are `top` (largest first) and whose largest free 2 |d - u| - c is `free`
+    /// (summaries kept elsewhere, such as per SIMD lane, merged with [`Self::merge`]).
+    pub fn from_parts(lo: DVec3, hi: DVec3, top: (f64, f64), free: f64) -> Self {
+        Self { lo, hi, top, free }
     }
 
     /// The summary of both parts.

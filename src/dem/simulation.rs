@@ -17,7 +17,7 @@ use super::bond_stage::{BondStage, ChunkResult, Owned, chunk_bounds};
 use super::contact_stage::{ContactStage, ContactSums};
 use super::hertz::{Body, ContactCoefficients};
 use super::incidence::{EndForce, PairForce, SecondEnds};
-use super::integrator::{drift_rotate, half_kick};
+use super::integrator::{FirstHalf, half_kick};
 use super::neighbors::{Drift, VerletList};
 use super::plate::plate_contact;
 use super::stability::{CriticalStep, bond_critical_step, contact_critical_step};
@@ -390,38 +390,23 @@ impl Simulation {
     /// Stage 1: half kick, drift, rotate; returns the displacements' [`Drift`] since the last
     /// Verlet build, summarised in the same pass for the staleness test of stage 2.
     fn integrate_first_half(&mut self) -> Drift {
-        let dt = self.params.run.time_step_s;
         let p = &mut self.particles;
-        let (f, t, inv_mass, inv_inertia) = (&p.f, &p.t, &p.inv_mass, &p.inv_inertia);
-        let (reference, clearance, u) = (
-            self.contacts.reference(),
-            self.contacts.clearance(),
-            self.contacts.shift(),
-        );
+        let stage = FirstHalf {
+            f: &p.f,
+            t: &p.t,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
+            reference: self.contacts.reference(),
+            clearance: self.contacts.clearance(),
+            shift: self.contacts.shift(),
+            dt: self.params.run.time_step_s,
+        };
         let parts: Vec<Drift> =
             p.x.par_chunks_mut(CHUNK)
                 .zip(p.q.par_chunks_mut(CHUNK))
                 .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
                 .enumerate()
-                .map(|(c, ((x, q), (v, w)))| {
-                    let base = c * CHUNK;
-                    let mut drift = Drift::default();
-                    for k in 0..x.len() {
-                        let a = base + k;
-                        half_kick(
-                            &mut v[k],
-                            &mut w[k],
-                            f[a],
-                            t[a],
-                            inv_mass[a],
-                            inv_inertia[a],
-                            0.5 * dt,
-                        );
-                        drift_rotate(&mut x[k], &mut q[k], v[k], w[k], dt);
-                        drift.add(x[k] - reference[a], u, clearance[a]);
-                    }
-                    drift
-                })
+                .map(|(c, ((x, q), (v, w)))| stage.run_chunk(c * CHUNK, x, q, v, w))
                 .collect();
         parts.into_iter().fold(Drift::default(), Drift::merge)
     }
