@@ -16,6 +16,8 @@
 //! of four or eight particles at a time in SIMD lanes, with the scalar functions' operations
 //! in their order, so that the results are the same bits.
 
+use std::ops::Range;
+
 use glam::{DQuat, DVec3};
 
 use super::bond_stage::{flat3, flat4, quat, vec3};
@@ -89,105 +91,63 @@ pub struct FirstHalf<'a> {
 }
 
 impl FirstHalf<'_> {
-    /// Particles `base..base + x.len()`, whose positions, orientations, velocities and spins
-    /// are `x`, `q`, `v` and `w`; returns their [`Drift`].
-    pub fn run_chunk(
-        &self,
-        base: usize,
-        x: &mut [DVec3],
-        q: &mut [DQuat],
-        v: &mut [DVec3],
-        w: &mut [DVec3],
-    ) -> Drift {
+    /// Particles `base..base + n`, whose positions, orientations, velocities and spins are
+    /// `bodies` (n of each); returns their [`Drift`].
+    pub fn run_chunk(&self, base: usize, bodies: Bodies<'_>) -> Drift {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512vl")
             {
                 // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(base, x, q, v, w) };
+                return unsafe { self.run_chunk_avx512(base, bodies) };
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(base, x, q, v, w) };
+                return unsafe { self.run_chunk_avx2(base, bodies) };
             }
         }
-        self.chunk::<F4>(base, x, q, v, w)
+        self.chunk::<F4>(base, bodies)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn run_chunk_avx2(
-        &self,
-        base: usize,
-        x: &mut [DVec3],
-        q: &mut [DQuat],
-        v: &mut [DVec3],
-        w: &mut [DVec3],
-    ) -> Drift {
-        self.chunk::<super::lanes::F4Avx>(base, x, q, v, w)
+    fn run_chunk_avx2(&self, base: usize, bodies: Bodies<'_>) -> Drift {
+        self.chunk::<super::lanes::F4Avx>(base, bodies)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
-    fn run_chunk_avx512(
-        &self,
-        base: usize,
-        x: &mut [DVec3],
-        q: &mut [DQuat],
-        v: &mut [DVec3],
-        w: &mut [DVec3],
-    ) -> Drift {
-        self.chunk::<super::lanes::F8Avx512>(base, x, q, v, w)
+    fn run_chunk_avx512(&self, base: usize, bodies: Bodies<'_>) -> Drift {
+        self.chunk::<super::lanes::F8Avx512>(base, bodies)
     }
 
     /// The scalar functions alone, for testing the lanes against.
-    pub fn run_chunk_scalar(
-        &self,
-        base: usize,
-        x: &mut [DVec3],
-        q: &mut [DQuat],
-        v: &mut [DVec3],
-        w: &mut [DVec3],
-    ) -> Drift {
+    pub fn run_chunk_scalar(&self, base: usize, bodies: Bodies<'_>) -> Drift {
         let mut drift = Drift::default();
-        for k in 0..x.len() {
-            self.one(
-                base + k,
-                (&mut x[k], &mut q[k], &mut v[k], &mut w[k]),
-                &mut drift,
-            );
-        }
+        let n = bodies.0.len();
+        self.scalar(base, 0..n, bodies, &mut drift);
         drift
     }
 
+    /// The scalar functions for chunk particles `range` (`base + range` in the global arrays).
     #[inline(always)]
-    fn one(&self, a: usize, (x, q, v, w): Body<'_>, drift: &mut Drift) {
+    fn scalar(&self, base: usize, range: Range<usize>, (x, q, v, w): Bodies<'_>, d: &mut Drift) {
         let half_dt = 0.5 * self.dt;
-        half_kick(
-            v,
-            w,
-            self.f[a],
-            self.t[a],
-            self.inv_mass[a],
-            self.inv_inertia[a],
-            half_dt,
-        );
-        drift_rotate(x, q, *v, *w, self.dt);
-        drift.add(*x - self.reference[a], self.shift, self.clearance[a]);
+        for m in range {
+            let a = base + m;
+            let (f, t, im, ii) = (self.f[a], self.t[a], self.inv_mass[a], self.inv_inertia[a]);
+            half_kick(&mut v[m], &mut w[m], f, t, im, ii, half_dt);
+            drift_rotate(&mut x[m], &mut q[m], v[m], w[m], self.dt);
+            d.add(x[m] - self.reference[a], self.shift, self.clearance[a]);
+        }
     }
 
     #[inline(always)]
-    fn chunk<L: Lanes>(
-        &self,
-        base: usize,
-        x: &mut [DVec3],
-        q: &mut [DQuat],
-        v: &mut [DVec3],
-        w: &mut [DVec3],
-    ) -> Drift {
+    fn chunk<L: Lanes>(&self, base: usize, bodies: Bodies<'_>) -> Drift {
+        let (x, q, v, w) = bodies;
         let n = x.len();
         // The unchecked gathers in `group` rely on these bounds, checked once per chunk.
         assert!(q.len() == n && v.len() == n && w.len() == n);
@@ -203,23 +163,11 @@ impl FirstHalf<'_> {
         let mut k = 0;
         while k + L::N <= n {
             if !self.group::<L>(base, k, (x, q, v, w), &mut lanes) {
-                for m in k..k + L::N {
-                    self.one(
-                        base + m,
-                        (&mut x[m], &mut q[m], &mut v[m], &mut w[m]),
-                        &mut drift,
-                    );
-                }
+                self.scalar(base, k..k + L::N, (x, q, v, w), &mut drift);
             }
             k += L::N;
         }
-        for m in k..n {
-            self.one(
-                base + m,
-                (&mut x[m], &mut q[m], &mut v[m], &mut w[m]),
-                &mut drift,
-            );
-        }
+        self.scalar(base, k..n, (x, q, v, w), &mut drift);
         lanes.merge_into(drift)
     }
 
@@ -385,11 +333,8 @@ impl<L: Lanes> LaneDrift<L> {
     }
 }
 
-/// One particle's position, orientation, velocity and spin.
-type Body<'a> = (&'a mut DVec3, &'a mut DQuat, &'a mut DVec3, &'a mut DVec3);
-
 /// A chunk's positions, orientations, velocities and spins.
-type Bodies<'a> = (
+pub type Bodies<'a> = (
     &'a mut [DVec3],
     &'a mut [DQuat],
     &'a mut [DVec3],
@@ -454,15 +399,15 @@ mod tests {
             (s, d)
         };
         let (want, dw) =
-            run(&|s| stage.run_chunk_scalar(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3));
+            run(&|s| stage.run_chunk_scalar(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3)));
         let mut paths: Vec<(&str, (State, Drift))> = vec![
             (
                 "dispatch",
-                run(&|s| stage.run_chunk(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3)),
+                run(&|s| stage.run_chunk(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3))),
             ),
             (
                 "portable",
-                run(&|s| stage.chunk::<F4>(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3)),
+                run(&|s| stage.chunk::<F4>(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3))),
             ),
         ];
         #[cfg(target_arch = "x86_64")]
@@ -470,7 +415,7 @@ mod tests {
         {
             // SAFETY: AVX2 and FMA are available, checked just above.
             let avx2 = run(&|s| unsafe {
-                stage.run_chunk_avx2(0, &mut s.0, &mut s.1, &mut s.2, &mut s.3)
+                stage.run_chunk_avx2(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3))
             });
             paths.push(("avx2", avx2));
         }

@@ -45,8 +45,9 @@ pub const DENSE_CELLS_PER_POINT: i64 = 8;
 impl CellGrid {
     /// Bins `points` into cells of side `cell` (m, > 0).
     pub fn new(points: &[DVec3], cell: f64) -> Self {
-        // In parallel (units of at least 4,096 points): at a rebuild of the paper-size sample
-        // this loop took as long as the rest of the binning.
+        // In parallel (units of at least 4,096 points): the serial binning took 1.28 s of the
+        // 10.9 s that the paper-size run's first 399 rebuilds took (BENCHMARKS.md, ninth
+        // session of issue 6).
         let keys: Vec<(i64, i64, i64)> = points
             .par_iter()
             .with_min_len(4096)

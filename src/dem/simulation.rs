@@ -406,7 +406,7 @@ impl Simulation {
                 .zip(p.q.par_chunks_mut(CHUNK))
                 .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
                 .enumerate()
-                .map(|(c, ((x, q), (v, w)))| stage.run_chunk(c * CHUNK, x, q, v, w))
+                .map(|(c, ((x, q), (v, w)))| stage.run_chunk(c * CHUNK, (x, q, v, w)))
                 .collect();
         parts.into_iter().fold(Drift::default(), Drift::merge)
     }
