@@ -1,8 +1,10 @@
 //! Times the Verlet-list rebuild of a sample (the neighbour stage of a fragmenting run).
 //!
-//! `cargo run --release --example rebuild_bench -- RADIUS_MM [REPS] [THREADS]`: builds the hcp
-//! sphere, jitters it (so candidate pairs exist beyond the bonds) and rebuilds the contact list
-//! REPS times, printing ms per rebuild.
+//! `cargo run --release --example rebuild_bench -- RADIUS_MM [REPS] [THREADS] [spray]`: builds
+//! the hcp sphere, jitters it (so candidate pairs exist beyond the bonds) and rebuilds the
+//! contact list REPS times, printing ms per rebuild. With `spray`, every tenth particle is
+//! also thrown out along the plate to eight times its distance from the axis, as the debris
+//! jet of a late impact is, so the grid's bounding box is mostly empty (the sparse grid).
 
 use std::time::Instant;
 
@@ -16,6 +18,7 @@ fn main() {
     let r: f64 = args.get(1).map_or(12.7, |s| s.parse().unwrap());
     let reps: usize = args.get(2).map_or(20, |s| s.parse().unwrap());
     let threads: usize = args.get(3).map_or(1, |s| s.parse().unwrap());
+    let spray = args.get(4).is_some_and(|a| a == "spray");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -34,6 +37,11 @@ fn main() {
             let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
             *p += DVec3::splat((u - 0.5) * 2e-5);
         }
+        if spray {
+            for p in s.position.iter_mut().step_by(10) {
+                *p = DVec3::new(8.0 * p.x, 8.0 * p.y, p.z);
+            }
+        }
         sim.particles.x.copy_from_slice(&s.position);
         sim.rebuild_neighbors_for_bench();
         let t = Instant::now();
@@ -42,7 +50,8 @@ fn main() {
         }
         let ms = 1e3 * t.elapsed().as_secs_f64() / reps as f64;
         println!(
-            "radius {r} mm, {} particles, {} bond slots, {} candidates, {threads} threads: {ms:.2} ms per rebuild",
+            "radius {r} mm{}, {} particles, {} bond slots, {} candidates, {threads} threads: {ms:.2} ms per rebuild",
+            if spray { " (spray)" } else { "" },
             sim.particles.len(),
             sim.bonds.len(),
             sim.contacts.len()

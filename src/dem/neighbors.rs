@@ -18,9 +18,12 @@ use super::incidence::Incidence;
 
 /// A uniform grid of cubic cells holding particle indices, sorted by cell.
 ///
-/// Compact clouds use a dense array of cells over their bounding box; sparse ones (fragments
-/// flying apart, more than [`DENSE_CELLS_PER_POINT`] cells per point) a hash map of the
-/// occupied cells. Either way a cell's points are in ascending index order.
+/// Points are ordered by cell, cells in lexicographic (x, y, z) order, and a cell's points in
+/// ascending index order. The occupied cells are listed in that order with their runs, which
+/// is all [`Self::pairs`] needs. Single cells are looked up ([`Self::neighbourhood`]) in a
+/// dense array of cells over the bounding box for compact clouds, or in a hash map of the
+/// occupied cells for sparse ones (fragments flying apart, more than
+/// [`DENSE_CELLS_PER_POINT`] cells per point).
 #[derive(Debug, Clone)]
 pub struct CellGrid {
     cell: f64,
@@ -28,7 +31,45 @@ pub struct CellGrid {
     dims: (i64, i64, i64),
     /// Points ordered by cell.
     entries: Vec<u32>,
+    /// Occupied cells in order, and where their runs of `entries` start.
+    occupied: Occupied,
     cells: Cells,
+}
+
+/// The occupied cells of a [`CellGrid`], in lexicographic order.
+#[derive(Debug, Clone, Default)]
+struct Occupied {
+    /// Cell coordinates.
+    key: Vec<(i64, i64, i64)>,
+    /// Start of each cell's run in `entries`, and one extra at the end.
+    start: Vec<u32>,
+}
+
+impl Occupied {
+    /// The cells' runs in `entries`, with their keys, from the keys of the points in cell
+    /// order.
+    fn from_sorted(sorted_keys: impl Iterator<Item = (i64, i64, i64)>) -> Self {
+        let mut occ = Self::default();
+        let mut n = 0u32;
+        for k in sorted_keys {
+            if occ.key.last() != Some(&k) {
+                occ.key.push(k);
+                occ.start.push(n);
+            }
+            n += 1;
+        }
+        occ.start.push(n);
+        occ
+    }
+
+    fn len(&self) -> usize {
+        self.key.len()
+    }
+
+    /// Positions in `entries` of the points in occupied cells `a..b`.
+    fn points(&self, a: usize, b: usize) -> std::ops::Range<usize> {
+        self.start[a] as usize..self.start[b] as usize
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -41,6 +82,9 @@ enum Cells {
 
 /// Above this many bounding-box cells per point the grid is stored sparse.
 pub const DENSE_CELLS_PER_POINT: i64 = 8;
+
+/// Bits per axis of the packed cell keys a sparse grid sorts by.
+const KEY_BITS: u32 = 21;
 
 impl CellGrid {
     /// Bins `points` into cells of side `cell` (m, > 0).
@@ -64,7 +108,8 @@ impl CellGrid {
         if keys.is_empty() {
             (lo, hi) = ((0, 0, 0), (0, 0, 0));
         }
-        let dims = (hi.0 - lo.0 + 1, hi.1 - lo.1 + 1, hi.2 - lo.2 + 1);
+        let span = |a: i64, b: i64| b.saturating_sub(a).saturating_add(1);
+        let dims = (span(lo.0, hi.0), span(lo.1, hi.1), span(lo.2, hi.2));
         let n_cells = dims.0.saturating_mul(dims.1).saturating_mul(dims.2);
         let dense_limit = DENSE_CELLS_PER_POINT * points.len() as i64 + 1024;
         let linear = |k: (i64, i64, i64)| {
@@ -86,32 +131,55 @@ impl CellGrid {
                 entries[cursor[c] as usize] = p as u32;
                 cursor[c] += 1;
             }
+            let occupied = Occupied::from_sorted(entries.iter().map(|&p| keys[p as usize]));
             Self {
                 cell,
                 lo,
                 dims,
                 entries,
+                occupied,
                 cells: Cells::Dense(offsets),
             }
         } else {
-            let mut order: Vec<u32> = (0..points.len() as u32).collect();
-            order.sort_unstable_by_key(|&p| (keys[p as usize], p));
-            let mut map = FxHashMap::default();
-            let mut start = 0;
-            while start < order.len() {
-                let k = keys[order[start] as usize];
-                let mut end = start + 1;
-                while end < order.len() && keys[order[end] as usize] == k {
-                    end += 1;
-                }
-                map.insert(k, (start as u32, end as u32));
-                start = end;
-            }
+            // Sorted by (cell, index), in parallel; the pairs are distinct, so the order is
+            // unique. Keys pack into 63 bits unless the box spans more than 2^21 cells (1.5 km
+            // with the default cells), when they are compared as tuples.
+            let fits = [dims.0, dims.1, dims.2].iter().all(|&d| d < 1 << KEY_BITS);
+            let entries: Vec<u32> = if fits {
+                let pack = |k: (i64, i64, i64)| {
+                    let (x, y, z) = (
+                        (k.0 - lo.0) as u64,
+                        (k.1 - lo.1) as u64,
+                        (k.2 - lo.2) as u64,
+                    );
+                    (x << (2 * KEY_BITS)) | (y << KEY_BITS) | z
+                };
+                let mut order: Vec<(u64, u32)> = keys
+                    .par_iter()
+                    .with_min_len(4096)
+                    .enumerate()
+                    .map(|(p, k)| (pack(*k), p as u32))
+                    .collect();
+                order.par_sort_unstable();
+                order.into_iter().map(|(_, p)| p).collect()
+            } else {
+                let mut order: Vec<u32> = (0..points.len() as u32).collect();
+                order.par_sort_unstable_by_key(|&p| (keys[p as usize], p));
+                order
+            };
+            let occupied = Occupied::from_sorted(entries.iter().map(|&p| keys[p as usize]));
+            let map = occupied
+                .key
+                .iter()
+                .zip(occupied.start.windows(2))
+                .map(|(&k, w)| (k, (w[0], w[1])))
+                .collect();
             Self {
                 cell,
                 lo,
                 dims,
-                entries: order,
+                entries,
+                occupied,
                 cells: Cells::Sparse(map),
             }
         }
@@ -153,82 +221,101 @@ impl CellGrid {
     /// side must be at least the largest accepted distance.
     ///
     /// Each pair is examined once: the points of a cell meet the later points of their own cell
-    /// and all points of the 13 neighbour cells that come after it in (x, y, z) order. The work
-    /// goes cell by cell (the 13 neighbour runs are looked up once per cell, not per point), and
-    /// the distance tests run over contiguous runs of the cell-ordered coordinates. Pairs farther
-    /// apart than the cell side are dropped before `accept` sees them. The result is sorted by a
-    /// counting sort on i and a short insertion sort on j per i, so it does not depend on the
-    /// thread count.
+    /// and all points of the 13 neighbour cells that come after it in (x, y, z) order. Those
+    /// are the next cell of its z row and three cells (z - 1 to z + 1) of each of the rows
+    /// (x, y + 1), (x + 1, y - 1), (x + 1, y) and (x + 1, y + 1); in the cell order each such
+    /// run of three is one run of points. The work goes over the occupied cells in order, and
+    /// each row's run is found by a cursor that only moves forward, so no cell is looked up
+    /// and an empty box costs nothing, dense or sparse. The distance tests run over contiguous
+    /// runs of the cell-ordered coordinates. Pairs farther apart than the cell side are
+    /// dropped before `accept` sees them. The result is sorted by a counting sort on i and a
+    /// short insertion sort on j per i, so it does not depend on the thread count.
     pub fn pairs(
         &self,
         points: &[DVec3],
         accept: impl Fn(usize, usize, f64) -> bool + Sync,
     ) -> Vec<(u32, u32)> {
-        /// Cell runs per parallel work unit (at least this many points; cells are never split).
+        /// Occupied cells per parallel work unit (at least this many points; cells are never
+        /// split).
         const CHUNK: usize = 2048;
-        const FORWARD: [(i64, i64, i64); 13] = [
-            (0, 0, 1),
-            (0, 1, -1),
-            (0, 1, 0),
-            (0, 1, 1),
-            (1, -1, -1),
-            (1, -1, 0),
-            (1, -1, 1),
-            (1, 0, -1),
-            (1, 0, 0),
-            (1, 0, 1),
-            (1, 1, -1),
-            (1, 1, 0),
-            (1, 1, 1),
-        ];
+        /// The (dx, dy) of the forward rows whose cells z - 1..=z + 1 are searched.
+        const ROWS: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
         // Points in cell order, so the scans below read memory in runs.
         let sorted: Vec<DVec3> = self
             .entries
             .par_iter()
             .map(|&p| points[p as usize])
             .collect();
-        // Runs of equal cells in `entries`: (start, end) of each occupied cell.
-        let runs = self.occupied_runs(&sorted);
+        let occ = &self.occupied;
         // Work units of whole cells, about CHUNK points each.
         let mut units = vec![0usize];
         let mut acc = 0;
-        for (k, r) in runs.iter().enumerate() {
-            acc += r.1 - r.0;
+        for c in 0..occ.len() {
+            acc += occ.points(c, c + 1).len();
             if acc >= CHUNK {
-                units.push(k + 1);
+                units.push(c + 1);
                 acc = 0;
             }
         }
-        if *units.last().unwrap() != runs.len() {
-            units.push(runs.len());
+        if *units.last().unwrap() != occ.len() {
+            units.push(occ.len());
         }
         let cut2 = self.cell * self.cell;
+        let row_key = |k: (i64, i64, i64), (dx, dy): (i64, i64), dz: i64| {
+            (
+                k.0.saturating_add(dx),
+                k.1.saturating_add(dy),
+                k.2.saturating_add(dz),
+            )
+        };
         let chunks: Vec<Vec<(u32, u32)>> = units
             .par_windows(2)
             .map(|u| {
                 let mut out = Vec::new();
                 let mut near: Vec<(u32, u32)> = Vec::new();
-                let mut others: Vec<std::ops::Range<usize>> = Vec::with_capacity(14);
-                for &(start, end) in &runs[u[0]..u[1]] {
-                    let k = Self::key(sorted[start], self.cell);
+                let mut others: Vec<std::ops::Range<usize>> = Vec::with_capacity(ROWS.len());
+                // Per row, the first occupied cell at or after the current cell's z - 1 in
+                // that row, and the first one past its z + 1. Cells come in increasing order,
+                // and so do both bounds, so the cursors only move forward.
+                let k0 = occ.key[u[0]];
+                let mut from = ROWS.map(|r| occ.key.partition_point(|&q| q < row_key(k0, r, -1)));
+                let mut to = from;
+                for c in u[0]..u[1] {
+                    let k = occ.key[c];
                     others.clear();
-                    for d in FORWARD {
-                        let r = self.cell_range((k.0 + d.0, k.1 + d.1, k.2 + d.2));
-                        if !r.is_empty() {
-                            others.push(r);
+                    for (r, &row) in ROWS.iter().enumerate() {
+                        let (lo, hi) = (row_key(k, row, -1), row_key(k, row, 1));
+                        while from[r] < occ.len() && occ.key[from[r]] < lo {
+                            from[r] += 1;
+                        }
+                        to[r] = to[r].max(from[r]);
+                        while to[r] < occ.len() && occ.key[to[r]] <= hi {
+                            to[r] += 1;
+                        }
+                        if to[r] > from[r] {
+                            others.push(occ.points(from[r], to[r]));
                         }
                     }
+                    let own = occ.points(c, c + 1);
+                    // The own cell's later points and, when it is occupied, the next cell of
+                    // the row, which follows it in `entries`.
+                    let next = c + 1 < occ.len() && occ.key[c + 1] == row_key(k, (0, 0), 1);
+                    let tail_end = if next {
+                        occ.points(c + 1, c + 2).end
+                    } else {
+                        own.end
+                    };
                     // Branch-free tests: every candidate is written, and the count advances
                     // only for those within the cut (about half of them, so a branch would
                     // mispredict often).
-                    let own = end - start;
-                    let bound = own * (own + others.iter().map(|r| r.len()).sum::<usize>());
+                    let bound = own.len()
+                        * (tail_end - own.start + others.iter().map(|r| r.len()).sum::<usize>());
                     near.clear();
                     near.resize(bound, (0, 0));
                     let mut count = 0;
-                    for e in start..end {
+                    for e in own {
                         let pe = sorted[e];
-                        for (f, pf) in sorted[e + 1..end].iter().enumerate() {
+                        for (f, pf) in sorted[e + 1..tail_end].iter().enumerate() {
                             near[count] = (e as u32, (e + 1 + f) as u32);
                             count += usize::from((*pf - pe).length_squared() < cut2);
                         }
@@ -255,28 +342,6 @@ impl CellGrid {
             })
             .collect();
         sort_pairs(chunks, points.len())
-    }
-
-    /// (start, end) in `entries` of every occupied cell, in cell order.
-    fn occupied_runs(&self, sorted: &[DVec3]) -> Vec<(usize, usize)> {
-        match &self.cells {
-            Cells::Dense(offsets) => offsets
-                .windows(2)
-                .filter(|w| w[1] > w[0])
-                .map(|w| (w[0] as usize, w[1] as usize))
-                .collect(),
-            Cells::Sparse(_) => {
-                let mut runs = Vec::new();
-                let mut start = 0;
-                while start < sorted.len() {
-                    let k = Self::key(sorted[start], self.cell);
-                    let end = self.cell_range(k).end;
-                    runs.push((start, end));
-                    start = end;
-                }
-                runs
-            }
-        }
     }
 }
 
@@ -1004,13 +1069,16 @@ mod tests {
         let cut = 0.7;
         let grid = CellGrid::new(&pts, cut);
         let got = grid.pairs(&pts, |_, _, d| d < cut);
-        // A far outlier makes the bounding box huge: the sparse layout must agree.
-        let mut sparse_pts = pts.clone();
-        sparse_pts.push(DVec3::splat(1e4));
-        let sparse = CellGrid::new(&sparse_pts, cut);
-        assert!(matches!(sparse.cells, Cells::Sparse(_)));
+        // A far outlier makes the bounding box huge: the sparse layout must agree, with its
+        // keys packed (1.4e4 cells across) or, past 2^21 cells (1.4e7), compared as tuples.
         assert!(matches!(grid.cells, Cells::Dense(_)));
-        assert_eq!(sparse.pairs(&sparse_pts, |_, _, d| d < cut), got);
+        for far in [1e4, 1e7] {
+            let mut sparse_pts = pts.clone();
+            sparse_pts.push(DVec3::splat(far));
+            let sparse = CellGrid::new(&sparse_pts, cut);
+            assert!(matches!(sparse.cells, Cells::Sparse(_)));
+            assert_eq!(sparse.pairs(&sparse_pts, |_, _, d| d < cut), got);
+        }
         let mut want = Vec::new();
         for i in 0..pts.len() {
             for j in i + 1..pts.len() {
