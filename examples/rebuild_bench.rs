@@ -3,8 +3,9 @@
 //! `cargo run --release --example rebuild_bench -- RADIUS_MM [REPS] [THREADS] [spray]`: builds
 //! the hcp sphere, jitters it (so candidate pairs exist beyond the bonds) and rebuilds the
 //! contact list REPS times, printing ms per rebuild. With `spray`, every tenth particle is
-//! also thrown out along the plate to eight times its distance from the axis, as the debris
-//! jet of a late impact is, so the grid's bounding box is mostly empty (the sparse grid).
+//! also thrown out along the plate to eight times its distance from the axis, with its bonds
+//! broken, as the debris jet of a late impact is: the grid's bounding box is mostly empty (the
+//! sparse grid), and the debris gets the free particles' search.
 
 use std::time::Instant;
 
@@ -40,6 +41,14 @@ fn main() {
         if spray {
             for p in s.position.iter_mut().step_by(10) {
                 *p = DVec3::new(8.0 * p.x, 8.0 * p.y, p.z);
+            }
+            // Thrown-out particles are debris: their bonds are broken, so they are loose and
+            // get the free particles' search.
+            let b = &mut sim.bonds;
+            for k in 0..b.len() {
+                if b.i[k].is_multiple_of(10) || b.j[k].is_multiple_of(10) {
+                    b.broken[k] = true;
+                }
             }
         }
         sim.particles.x.copy_from_slice(&s.position);

@@ -23,7 +23,8 @@ use super::incidence::Incidence;
 /// is all [`Self::pairs`] needs. Single cells are looked up ([`Self::neighbourhood`]) in a
 /// dense array of cells over the bounding box for compact clouds, or in a hash map of the
 /// occupied cells for sparse ones (fragments flying apart, more than
-/// [`DENSE_CELLS_PER_POINT`] cells per point).
+/// [`DENSE_CELLS_PER_POINT`] cells per point), behind a bitmap of the occupied cells that
+/// skips the empty ones a word at a time.
 #[derive(Debug, Clone)]
 pub struct CellGrid {
     cell: f64,
@@ -76,12 +77,21 @@ impl Occupied {
 enum Cells {
     /// Start of each cell's run in `entries` (one extra at the end).
     Dense(Vec<u32>),
-    /// Occupied cells: (start, end) of their run.
-    Sparse(FxHashMap<(i64, i64, i64), (u32, u32)>),
+    /// Occupied cells: (start, end) of their run, and a bitmap of them over the bounding box
+    /// (empty when the box has more than [`BITMAP_CELLS_PER_POINT`] cells per point).
+    Sparse {
+        map: FxHashMap<(i64, i64, i64), (u32, u32)>,
+        bits: Vec<u64>,
+    },
 }
 
 /// Above this many bounding-box cells per point the grid is stored sparse.
 pub const DENSE_CELLS_PER_POINT: i64 = 8;
+
+/// Up to this many bounding-box cells per point, a sparse grid also keeps a bitmap of its
+/// occupied cells (at most 32 bytes per point), so that looking up an empty cell, which
+/// most lookups in a sparse box are, costs one bit test instead of a hash probe.
+const BITMAP_CELLS_PER_POINT: i64 = 256;
 
 /// Bits per axis of the packed cell keys a sparse grid sorts by.
 const KEY_BITS: u32 = 21;
@@ -174,13 +184,21 @@ impl CellGrid {
                 .zip(occupied.start.windows(2))
                 .map(|(&k, w)| (k, (w[0], w[1])))
                 .collect();
+            let mut bits = Vec::new();
+            if n_cells <= BITMAP_CELLS_PER_POINT * points.len() as i64 + 1024 {
+                bits = vec![0u64; (n_cells as usize).div_ceil(64)];
+                for &k in &occupied.key {
+                    let c = linear(k);
+                    bits[c / 64] |= 1 << (c % 64);
+                }
+            }
             Self {
                 cell,
                 lo,
                 dims,
                 entries,
                 occupied,
-                cells: Cells::Sparse(map),
+                cells: Cells::Sparse { map, bits },
             }
         }
     }
@@ -191,25 +209,25 @@ impl CellGrid {
         (floor_i64(c.x), floor_i64(c.y), floor_i64(c.z))
     }
 
+    /// Index of cell `k` in the bounding box, `None` outside it.
+    #[inline]
+    fn linear(&self, k: (i64, i64, i64)) -> Option<usize> {
+        let (x, y, z) = (k.0 - self.lo.0, k.1 - self.lo.1, k.2 - self.lo.2);
+        let inside = (0..self.dims.0).contains(&x)
+            && (0..self.dims.1).contains(&y)
+            && (0..self.dims.2).contains(&z);
+        inside.then(|| ((x * self.dims.1 + y) * self.dims.2 + z) as usize)
+    }
+
     /// Positions in `entries` of the points binned in cell `k`.
     #[inline]
     fn cell_range(&self, k: (i64, i64, i64)) -> std::ops::Range<usize> {
         let (start, end) = match &self.cells {
-            Cells::Dense(offsets) => {
-                let (x, y, z) = (k.0 - self.lo.0, k.1 - self.lo.1, k.2 - self.lo.2);
-                if x < 0
-                    || y < 0
-                    || z < 0
-                    || x >= self.dims.0
-                    || y >= self.dims.1
-                    || z >= self.dims.2
-                {
-                    return 0..0;
-                }
-                let c = ((x * self.dims.1 + y) * self.dims.2 + z) as usize;
-                (offsets[c], offsets[c + 1])
-            }
-            Cells::Sparse(map) => match map.get(&k) {
+            Cells::Dense(offsets) => match self.linear(k) {
+                Some(c) => (offsets[c], offsets[c + 1]),
+                None => return 0..0,
+            },
+            Cells::Sparse { map, .. } => match map.get(&k) {
                 Some(&range) => range,
                 None => return 0..0,
             },
@@ -393,9 +411,7 @@ impl CellGrid {
                     } else {
                         1
                     };
-                    let mut dz = -s;
-                    while dz <= s {
-                        let cell = self.cell_range((k.0 + dx, k.1 + dy, k.2 + dz));
+                    let room = self.row((k.0 + dx, k.1 + dy), (k.2 - s, k.2 + s, step), |cell| {
                         for &q in &self.entries[cell] {
                             let q = q as usize;
                             if q == p || skip(q) {
@@ -407,12 +423,15 @@ impl CellGrid {
                                 found.clearance = found.clearance.min(d - touch);
                             } else if d >= touch + near {
                                 if found.between.len() == most {
-                                    return None;
+                                    return false;
                                 }
                                 found.between.push(q as u32);
                             }
                         }
-                        dz += step;
+                        true
+                    });
+                    if !room {
+                        return None;
                     }
                 }
             }
@@ -423,6 +442,72 @@ impl CellGrid {
             }
         }
         Some(found)
+    }
+
+    /// Calls `visit` with the run in `entries` of each occupied cell (x, y, z) for z = z0,
+    /// z0 + step, ... up to z1, in ascending z, until it returns false; false if it did.
+    ///
+    /// A row's cells are consecutive in a sparse grid's bitmap, so the empty ones are skipped
+    /// a word of bits at a time, and only occupied cells are looked up in its map.
+    #[inline]
+    fn row(
+        &self,
+        (x, y): (i64, i64),
+        (z0, z1, step): (i64, i64, i64),
+        mut visit: impl FnMut(std::ops::Range<usize>) -> bool,
+    ) -> bool {
+        let Cells::Sparse { bits, .. } = &self.cells else {
+            return self.row_by_cell((x, y), (z0, z1, step), visit);
+        };
+        if bits.is_empty() {
+            return self.row_by_cell((x, y), (z0, z1, step), visit);
+        }
+        let (ox, oy) = (x - self.lo.0, y - self.lo.1);
+        let (zlo, zhi) = (
+            (z0 - self.lo.2).max(0),
+            (z1 - self.lo.2).min(self.dims.2 - 1),
+        );
+        if !(0..self.dims.0).contains(&ox) || !(0..self.dims.1).contains(&oy) || zlo > zhi {
+            return true;
+        }
+        let base = ((ox * self.dims.1 + oy) * self.dims.2) as usize;
+        let (first, last) = (base + zlo as usize, base + zhi as usize);
+        let words = &bits[first / 64..=last / 64];
+        for (w, &word) in (first / 64..).zip(words) {
+            let mut word = word;
+            if w == first / 64 {
+                word &= u64::MAX << (first % 64);
+            }
+            if w == last / 64 {
+                word &= u64::MAX >> (63 - last % 64);
+            }
+            while word != 0 {
+                let c = 64 * w + word.trailing_zeros() as usize;
+                word &= word - 1;
+                let z = self.lo.2 + (c - base) as i64;
+                if (z - z0) % step == 0 && !visit(self.cell_range((x, y, z))) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// [`Self::row`] by one lookup per cell.
+    fn row_by_cell(
+        &self,
+        (x, y): (i64, i64),
+        (z0, z1, step): (i64, i64, i64),
+        mut visit: impl FnMut(std::ops::Range<usize>) -> bool,
+    ) -> bool {
+        let mut z = z0;
+        while z <= z1 {
+            if !visit(self.cell_range((x, y, z))) {
+                return false;
+            }
+            z += step;
+        }
+        true
     }
 }
 
@@ -892,13 +977,47 @@ mod tests {
         let radius: Vec<f64> = (0..n).map(|_| 0.3 + 0.2 * rnd()).collect();
         let r_max = radius.iter().copied().fold(0.0, f64::max);
         let cell = 2.0 * r_max + 0.4;
-        let grid = CellGrid::new(&pts, cell);
+        // The cloud as it is, in a sparse grid with a bitmap of its cells; with a far outlier,
+        // in a sparse grid too large for one; and squeezed, in a dense grid.
+        let (exact, bounded, listed) = check_neighbourhoods(&pts, &radius, cell, "bitmap");
+        assert!(
+            exact > 100 && bounded > 100 && listed > 50,
+            "{exact} {bounded} {listed}"
+        );
+        let mut far_out = pts.clone();
+        far_out.push(DVec3::splat(1e5));
+        let mut far_radius = radius.clone();
+        far_radius.push(0.4);
+        check_neighbourhoods(&far_out, &far_radius, cell, "map");
+        let squeezed: Vec<DVec3> = pts.iter().map(|&p| 0.3 * p).collect();
+        let (_, _, listed) = check_neighbourhoods(&squeezed, &radius, cell, "dense");
+        assert!(listed > 50, "{listed}");
+    }
+
+    /// Every point's [`CellGrid::neighbourhood`] against brute force, in a grid of the given
+    /// layout; returns how many clearances were exact, how many were the bound, and how many
+    /// points were listed in the bands.
+    fn check_neighbourhoods(
+        pts: &[DVec3],
+        radius: &[f64],
+        cell: f64,
+        layout: &str,
+    ) -> (usize, usize, usize) {
+        let n = pts.len();
+        let r_max = radius.iter().copied().fold(0.0, f64::max);
+        let grid = CellGrid::new(pts, cell);
+        let got_layout = match &grid.cells {
+            Cells::Dense(_) => "dense",
+            Cells::Sparse { bits, .. } if !bits.is_empty() => "bitmap",
+            Cells::Sparse { .. } => "map",
+        };
+        assert_eq!(got_layout, layout);
         let (near, far) = (0.4, 2.5);
         let (mut exact, mut bounded, mut listed) = (0, 0, 0);
         for p in 0..n {
             // Every third point is "bonded" to p and must be ignored.
             let skip = |q: usize| (p + q).is_multiple_of(3);
-            let Some(got) = grid.neighbourhood(&pts, &radius, p, r_max, 3, (near, far), 1000, skip)
+            let Some(got) = grid.neighbourhood(pts, radius, p, r_max, 3, (near, far), 1000, skip)
             else {
                 panic!("point {p}: more than 1000 in the band");
             };
@@ -935,10 +1054,7 @@ mod tests {
                 bounded += 1;
             }
         }
-        assert!(
-            exact > 100 && bounded > 100 && listed > 50,
-            "{exact} {bounded} {listed}"
-        );
+        (exact, bounded, listed)
     }
 
     /// Free particles on collision courses, with a jittering cluster and with each other: in
@@ -1076,7 +1192,7 @@ mod tests {
             let mut sparse_pts = pts.clone();
             sparse_pts.push(DVec3::splat(far));
             let sparse = CellGrid::new(&sparse_pts, cut);
-            assert!(matches!(sparse.cells, Cells::Sparse(_)));
+            assert!(matches!(sparse.cells, Cells::Sparse { .. }));
             assert_eq!(sparse.pairs(&sparse_pts, |_, _, d| d < cut), got);
         }
         let mut want = Vec::new();
