@@ -448,7 +448,8 @@ impl CellGrid {
     /// z0 + step, ... up to z1, in ascending z, until it returns false; false if it did.
     ///
     /// A row's cells are consecutive in a sparse grid's bitmap, so the empty ones are skipped
-    /// a word of bits at a time, and only occupied cells are looked up in its map.
+    /// a word of bits at a time, and only occupied cells are looked up in its map; other grids
+    /// look every cell up.
     #[inline]
     fn row(
         &self,
@@ -456,21 +457,30 @@ impl CellGrid {
         (z0, z1, step): (i64, i64, i64),
         mut visit: impl FnMut(std::ops::Range<usize>) -> bool,
     ) -> bool {
-        let Cells::Sparse { bits, .. } = &self.cells else {
-            return self.row_by_cell((x, y), (z0, z1, step), visit);
+        let bits = match &self.cells {
+            Cells::Sparse { bits, .. } if !bits.is_empty() => bits,
+            _ => {
+                let mut z = z0;
+                while z <= z1 {
+                    if !visit(self.cell_range((x, y, z))) {
+                        return false;
+                    }
+                    z += step;
+                }
+                return true;
+            }
         };
-        if bits.is_empty() {
-            return self.row_by_cell((x, y), (z0, z1, step), visit);
-        }
-        let (ox, oy) = (x - self.lo.0, y - self.lo.1);
+        // The row's first cell in the box, and its cells z0..=z1 clipped to the box.
+        let Some(base) = self.linear((x, y, self.lo.2)) else {
+            return true;
+        };
         let (zlo, zhi) = (
             (z0 - self.lo.2).max(0),
             (z1 - self.lo.2).min(self.dims.2 - 1),
         );
-        if !(0..self.dims.0).contains(&ox) || !(0..self.dims.1).contains(&oy) || zlo > zhi {
+        if zlo > zhi {
             return true;
         }
-        let base = ((ox * self.dims.1 + oy) * self.dims.2) as usize;
         let (first, last) = (base + zlo as usize, base + zhi as usize);
         let words = &bits[first / 64..=last / 64];
         for (w, &word) in (first / 64..).zip(words) {
@@ -489,23 +499,6 @@ impl CellGrid {
                     return false;
                 }
             }
-        }
-        true
-    }
-
-    /// [`Self::row`] by one lookup per cell.
-    fn row_by_cell(
-        &self,
-        (x, y): (i64, i64),
-        (z0, z1, step): (i64, i64, i64),
-        mut visit: impl FnMut(std::ops::Range<usize>) -> bool,
-    ) -> bool {
-        let mut z = z0;
-        while z <= z1 {
-            if !visit(self.cell_range((x, y, z))) {
-                return false;
-            }
-            z += step;
         }
         true
     }
