@@ -398,7 +398,8 @@ impl<'a> BondStage<'a> {
             !(0..L::N).any(|l| was_broken[l])
         };
         // The common group: every slot intact and cleared by the bound, no lane to visit.
-        let on = if none_broken && clear.all_positive() {
+        let all_on = none_broken && clear.all_positive();
+        let on = if all_on {
             L::splat(1.0)
         } else {
             let clear = clear.to_array();
@@ -460,14 +461,26 @@ impl<'a> BondStage<'a> {
                     self.contact,
                 )
             };
-            sums.add::<L, FULL>(at_sum, valid, c.energy * active, c.dissipation * active);
+            // A lane with no contact has xi = 0, so its contact terms are exact zeros
+            // (`contact_law`), which adding leaves every sum as it is: no mask is needed.
+            sums.add::<L, FULL>(at_sum, valid, c.energy, c.dissipation);
             res.contacts += active.count_positive();
-            // Masks are 0 or 1: multiplying by them keeps or zeroes a term exactly.
-            (
-                masked_sum(beam.force_j, on, c.force_j, active),
-                masked_sum(beam.torque_i, on, c.torque_i, active),
-                masked_sum(beam.torque_j, on, c.torque_j, active),
-            )
+            if all_on {
+                (
+                    beam.force_j + c.force_j,
+                    beam.torque_i + c.torque_i,
+                    beam.torque_j + c.torque_j,
+                )
+            } else {
+                // `on` is 0 or 1: multiplying by it keeps or zeroes a term exactly.
+                (
+                    beam.force_j.scale(on) + c.force_j,
+                    beam.torque_i.scale(on) + c.torque_i,
+                    beam.torque_j.scale(on) + c.torque_j,
+                )
+            }
+        } else if all_on {
+            (beam.force_j, beam.torque_i, beam.torque_j)
         } else {
             (
                 beam.force_j.scale(on),
@@ -623,12 +636,6 @@ pub(super) unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
             L::gather_at(flat, idx, 3),
         )
     }
-}
-
-/// `a * ma + b * mb` per lane (masks 0 or 1).
-#[inline(always)]
-fn masked_sum<L: Lanes>(a: V3<L>, ma: L, b: V3<L>, mb: L) -> V3<L> {
-    a.scale(ma) + b.scale(mb)
 }
 
 /// True when some flag of `flags[first..first + n]` is set, for n = 4 or 8: one word load

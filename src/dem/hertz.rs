@@ -145,6 +145,8 @@ pub struct ContactTerms<T> {
 }
 
 /// The contact law of the module doc for an overlap `xi` > 0, for one pair or four in lanes.
+/// At `xi` = 0 (a masked lane) every term is an exact zero, whatever the velocities, so a
+/// kernel may add a masked lane's terms without multiplying them by its mask.
 #[inline(always)]
 pub fn contact_law<T: Real>(
     n: V3<T>,
@@ -210,6 +212,37 @@ mod tests {
             v,
             w,
             r: 0.25e-3,
+        }
+    }
+
+    #[test]
+    fn zero_overlap_gives_exact_zeros_at_any_velocity() {
+        // Sliding, approaching and spinning fast: at xi = 0 nothing may leak through,
+        // not even a rounding-sized term (kernels add masked lanes unmultiplied).
+        let c = coeff();
+        let n = V3::new(0.6, -0.8, 0.0);
+        for v in [
+            V3::new(3.0, 40.0, -7.0),
+            V3::new(-250.0, 0.5, 1e3),
+            V3::new(0.0, 0.0, 0.0),
+        ] {
+            let t = contact_law(n, 0.0, 1.25e-4, v, 2.5e-4, 2.5e-4, &c);
+            for x in [
+                t.force_j.x,
+                t.force_j.y,
+                t.force_j.z,
+                t.torque_i.x,
+                t.torque_i.y,
+                t.torque_i.z,
+                t.torque_j.x,
+                t.torque_j.y,
+                t.torque_j.z,
+                t.energy,
+                t.dissipation,
+                t.normal_force,
+            ] {
+                assert_eq!(x, 0.0, "velocity {v:?}");
+            }
         }
     }
 
