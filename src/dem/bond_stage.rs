@@ -449,7 +449,8 @@ impl<'a> BondStage<'a> {
         };
         let active = overlap.select_gt(zero, allowed, zero);
         let (force, t_i, t_j) = if active.any_positive() {
-            let xi_ = overlap.select_gt(zero, overlap, zero) * active;
+            // Active lanes overlap (overlap > 0), the others get xi = 0.
+            let xi_ = active.select_gt(zero, overlap, zero);
             // SAFETY: as for the gathers above.
             let c = unsafe {
                 lane_contact(
