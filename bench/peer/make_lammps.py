@@ -94,6 +94,9 @@ atom_style      bpm/sphere
 atom_modify     map array
 newton          on off
 comm_modify     vel yes
+# The box is tallest in z (room above the sample), so LAMMPS's default grid for 2 ranks would
+# cut it in z above the sphere and leave one rank with every atom: cut in x and y only.
+processors      * * 1
 special_bonds   lj 0.0 1.0 1.0 coul 1.0 1.0 1.0
 read_data       {a.data}
 pair_style      granular
