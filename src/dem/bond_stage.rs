@@ -462,8 +462,8 @@ impl<'a> BondStage<'a> {
                     self.contact,
                 )
             };
-            // A lane with no contact has xi = 0, so its contact terms are exact zeros
-            // (`contact_law`), which adding leaves every sum as it is: no mask is needed.
+            // A lane with no contact has xi = 0, where `contact_law` returns exact zeros: the
+            // values a product by its mask of 0 would give, so no mask is applied.
             sums.add::<L, FULL>(at_sum, valid, c.energy, c.dissipation);
             res.contacts += active.count_positive();
             if all_on {

@@ -145,7 +145,7 @@ pub struct ContactTerms<T> {
 }
 
 /// The contact law of the module doc for an overlap `xi` > 0, for one pair or four in lanes.
-/// At `xi` = 0 (a masked lane) every term is an exact zero, whatever the velocities, so a
+/// At `xi` = 0 (a masked lane) every term is an exact zero for any finite velocities, so a
 /// kernel may add a masked lane's terms without multiplying them by its mask.
 #[inline(always)]
 pub fn contact_law<T: Real>(
