@@ -448,6 +448,14 @@ impl<'a> BondStage<'a> {
             }))
         };
         let active = overlap.select_gt(zero, allowed, zero);
+        // The beam's share: `on` is 0 or 1, so multiplying by it keeps or zeroes a term
+        // exactly, and a group with every beam on skips the products.
+        let beam_share = |v: V3<L>| if all_on { v } else { v.scale(on) };
+        let beam_terms = (
+            beam_share(beam.force_j),
+            beam_share(beam.torque_i),
+            beam_share(beam.torque_j),
+        );
         let (force, t_i, t_j) = if active.any_positive() {
             // Active lanes overlap (overlap > 0), the others get xi = 0.
             let xi_ = active.select_gt(zero, overlap, zero);
@@ -466,28 +474,13 @@ impl<'a> BondStage<'a> {
             // values a product by its mask of 0 would give, so no mask is applied.
             sums.add::<L, FULL>(at_sum, valid, c.energy, c.dissipation);
             res.contacts += active.count_positive();
-            if all_on {
-                (
-                    beam.force_j + c.force_j,
-                    beam.torque_i + c.torque_i,
-                    beam.torque_j + c.torque_j,
-                )
-            } else {
-                // `on` is 0 or 1: multiplying by it keeps or zeroes a term exactly.
-                (
-                    beam.force_j.scale(on) + c.force_j,
-                    beam.torque_i.scale(on) + c.torque_i,
-                    beam.torque_j.scale(on) + c.torque_j,
-                )
-            }
-        } else if all_on {
-            (beam.force_j, beam.torque_i, beam.torque_j)
-        } else {
             (
-                beam.force_j.scale(on),
-                beam.torque_i.scale(on),
-                beam.torque_j.scale(on),
+                beam_terms.0 + c.force_j,
+                beam_terms.1 + c.torque_i,
+                beam_terms.2 + c.torque_j,
             )
+        } else {
+            beam_terms
         };
         if FULL {
             const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
