@@ -643,6 +643,53 @@ mod avx {
             unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
             a
         }
+        /// The 4 x 8 transpose (two rows zero) in registers, then two aligned 32-byte
+        /// subtractions per lane, each lane's loads the same size and place as the stores of
+        /// the lane before it. The loop the compiler makes of the generic form loads across
+        /// the previous lane's stores, at other offsets and widths, which the store buffer
+        /// cannot forward: lanes of one particle (consecutive slots share their first end)
+        /// then wait for those stores to retire (Zen 3: 9% of the kernel's samples on the
+        /// three loads after such stores).
+        #[inline(always)]
+        unsafe fn sub_rows(
+            a: super::V3<Self>,
+            b: super::V3<Self>,
+            rows: &mut [Row],
+            at: [usize; 4],
+            valid: usize,
+        ) {
+            // SAFETY: AVX as above; the caller guarantees every at[l] (l < valid) is a row,
+            // and a Row is 64 aligned bytes.
+            unsafe {
+                let zero = _mm256_setzero_pd();
+                // (x0, y0, x2, y2) and (x1, y1, x3, y3) of two packs.
+                let pairs = |x: F4Avx, y: F4Avx| {
+                    (_mm256_unpacklo_pd(x.0, y.0), _mm256_unpackhi_pd(x.0, y.0))
+                };
+                let (t0, t1) = pairs(a.x, a.y);
+                let (t2, t3) = pairs(a.z, b.x);
+                let (u0, u1) = pairs(b.y, b.z);
+                // Lane l's first four entries and last four (b.y, b.z, 0, 0).
+                let lo = [
+                    _mm256_permute2f128_pd::<0x20>(t0, t2),
+                    _mm256_permute2f128_pd::<0x20>(t1, t3),
+                    _mm256_permute2f128_pd::<0x31>(t0, t2),
+                    _mm256_permute2f128_pd::<0x31>(t1, t3),
+                ];
+                let hi = [
+                    _mm256_permute2f128_pd::<0x20>(u0, zero),
+                    _mm256_permute2f128_pd::<0x20>(u1, zero),
+                    _mm256_permute2f128_pd::<0x31>(u0, zero),
+                    _mm256_permute2f128_pd::<0x31>(u1, zero),
+                ];
+                for l in 0..valid {
+                    let p = rows.as_mut_ptr().add(at[l]).cast::<f64>();
+                    _mm256_store_pd(p, _mm256_sub_pd(_mm256_load_pd(p), lo[l]));
+                    let q = p.add(4);
+                    _mm256_store_pd(q, _mm256_sub_pd(_mm256_load_pd(q), hi[l]));
+                }
+            }
+        }
     }
 
     /// Eight f64 lanes in a `__m512d` (AVX-512 F), with the same semantics as [`F4Avx`].
@@ -942,6 +989,37 @@ mod tests {
         }
     }
 
+    /// [`Lanes::sub_rows`] of the AVX2 pack (the register transpose) against the lane loop of
+    /// the portable pack, bit for bit, repeats of a row included.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn rows_avx2_match_portable() {
+        let vals =
+            |k: usize| DVec3::new((k as f64).cos(), -1.0 / (k + 2) as f64, 4.1e-9 * k as f64);
+        let a4: [DVec3; 4] = std::array::from_fn(vals);
+        let b4: [DVec3; 4] = std::array::from_fn(|k| vals(k + 4));
+        for (at, valid) in [
+            ([0, 0, 0, 1], 4),
+            ([1, 2, 2, 0], 4),
+            ([2, 1, 0, 0], 3),
+            ([1, 0, 0, 0], 1),
+        ] {
+            let start = Row([0.5, -1.0, 2.0, 1e-3, 7.0, -0.0, 0.0, 0.0]);
+            let (mut fast, mut port) = (vec![start; 3], vec![start; 3]);
+            // SAFETY: AVX2 is enabled on this function; every index is below 3, valid <= 4.
+            unsafe {
+                F4Avx::sub_rows(V3::pack(a4), V3::pack(b4), &mut fast, at, valid);
+                F4::sub_rows(V3::pack(a4), V3::pack(b4), &mut port, at, valid);
+            }
+            let bits = |r: &[Row]| {
+                r.iter()
+                    .flat_map(|r| r.0.map(f64::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&fast), bits(&port), "at = {at:?}, valid = {valid}");
+        }
+    }
+
     #[test]
     fn lanes_match_scalar_bitwise() {
         let a = [0.3, -1.7, 2.5e-7, 9.0];
@@ -1006,6 +1084,12 @@ mod tests {
         {
             // SAFETY: AVX-512 F and VL are available, checked just above.
             unsafe { rows_avx512_match_portable() };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: AVX2 and FMA are available, checked just above.
+            unsafe { rows_avx2_match_portable() };
         }
         let u: V3<F4> = V3::pack([DVec3::X, DVec3::Y, DVec3::Z, DVec3::ONE]);
         let w: V3<F4> = V3::pack([DVec3::Y, DVec3::Z, DVec3::X, DVec3::NEG_ONE]);
