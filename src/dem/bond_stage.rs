@@ -11,11 +11,21 @@
 //! multiply-adds ([`super::lanes`]).
 //!
 //! Slots are sorted by their first particle i, and a chunk of slots holds every slot of the
-//! particles it owns as first end ([`chunk_bounds`]). The kernel sums each owned particle's
-//! share (force -F_j, torque T_i) in slot order as it goes and writes it to that particle;
-//! only the second end's share goes to the slot's buffer entry ([`EndForce`]), for the gather.
-//! This halves the buffer and the gather's scattered reads against one entry per pair with
-//! both ends' shares.
+//! particles it owns as first end ([`chunk_bounds`]). The kernel sums each slot's shares in
+//! slot order into one 64-byte row per particle ([`Row`]), where a [`BondLayout`] allows:
+//!
+//! - **Rows** (the layout of samples numbered layer by layer, as the generators number them):
+//!   a chunk's rows cover every end of its slots, so both ends' shares (first end: force -F_j,
+//!   torque T_i; second end: F_j, T_j) are summed in them; the gather adds the rows of the
+//!   chunks that cover a particle, in chunk order. Nothing per slot goes to memory: against a
+//!   buffer entry per slot this saves its write (with the read for ownership) and the
+//!   gather's scattered read, 144 of the about 320 bytes a bond-step moved.
+//! - **Buffer** (where the second ends lie too far from the first for rows to pay, as in a
+//!   sample numbered at random): the first ends' sums go to the owned particles and each
+//!   slot's second-end share to its buffer entry ([`EndForce`]), which the gather reads
+//!   through [`super::incidence::SecondEnds`].
+//!
+//! Either way every particle's sum has one fixed order, whatever the thread count.
 
 use glam::{DQuat, DVec3};
 
@@ -33,6 +43,135 @@ use crate::params::Params;
 /// 16 made the one-thread step 2.0-2.6% faster in 4 of 4 rounds (`shatter bench`, 12.7 mm,
 /// both builds at once); 32 measured the same as 16.
 const PREFETCH_SLOTS: usize = 16;
+
+/// Slots per chunk in the rows layout: at least this many ...
+const ROW_CHUNK_MIN: usize = 4096;
+
+/// ... and about a sixteenth of the slots, so that a chunk's rows reach only a fraction past
+/// the particles it owns (second ends lie up to a layer of the sample beyond the first) while
+/// two threads still share sixteen chunks.
+const ROW_CHUNKS: usize = 16;
+
+/// Slots per chunk in the buffer layout (whose rows cover only the owned particles).
+const BUFFER_CHUNK: usize = 512;
+
+/// How the bond stage splits its slots into chunks, and where the second ends' shares go.
+/// Depends on the slots alone, never on the thread count.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BondLayout {
+    /// Chunk boundaries ([`chunk_bounds`]).
+    pub chunks: Vec<(usize, usize)>,
+    /// In the rows layout, the particles each chunk's rows cover, `(first, end)`: every end of
+    /// its slots, with `first` its first owned particle and both bounds nondecreasing over the
+    /// chunks, so the chunks that cover a particle are consecutive. Empty in the buffer
+    /// layout.
+    pub spans: Vec<(usize, usize)>,
+}
+
+impl BondLayout {
+    /// The layout for slots `(i, j)` sorted by `i`, over `n` particles: rows when they take no
+    /// more memory than a buffer entry per slot (64 bytes per covered particle against 48 per
+    /// slot), else the buffer.
+    pub fn plan(i: &[u32], j: &[u32], n: usize) -> Self {
+        let chunks = chunk_bounds(i, n, (i.len() / ROW_CHUNKS).max(ROW_CHUNK_MIN));
+        let mut spans = Vec::with_capacity(chunks.len() - 1);
+        let mut end = 0;
+        for w in chunks.windows(2) {
+            let ((s0, p0), s1) = (w[0], w[1].0);
+            let reach = j[s0..s1].iter().max().map_or(p0, |&m| m as usize + 1);
+            end = end.max(reach).max(p0);
+            spans.push((p0, end));
+        }
+        let rows: usize = spans.iter().map(|(a, b)| b - a).sum();
+        if rows * std::mem::size_of::<Row>() <= i.len() * std::mem::size_of::<EndForce>() {
+            Self { chunks, spans }
+        } else {
+            Self {
+                chunks: chunk_bounds(i, n, BUFFER_CHUNK),
+                spans: Vec::new(),
+            }
+        }
+    }
+
+    /// True in the rows layout.
+    pub fn rows(&self) -> bool {
+        !self.spans.is_empty()
+    }
+}
+
+/// The rows layout's sums as the gather reads them: a particle's force and torque are the sums
+/// of the rows of the chunks whose spans cover it, added in chunk order.
+pub struct BondRows<'a> {
+    spans: &'a [(usize, usize)],
+    rows: &'a [Vec<Row>],
+}
+
+impl<'a> BondRows<'a> {
+    /// The rows of a layout's spans (`rows[c]` covers `spans[c]`).
+    pub fn new(spans: &'a [(usize, usize)], rows: &'a [Vec<Row>]) -> Self {
+        debug_assert!(rows.len() == spans.len());
+        Self { spans, rows }
+    }
+
+    /// A reader of particles in ascending order from `p`; `None` in the buffer layout.
+    pub fn cursor(&self, p: usize) -> Option<RowCursor<'a>> {
+        (!self.spans.is_empty()).then(|| RowCursor {
+            spans: self.spans,
+            rows: self.rows,
+            lo: self.spans.partition_point(|s| s.1 <= p),
+            hi: self.spans.partition_point(|s| s.0 <= p),
+        })
+    }
+}
+
+/// [`BondRows`] read in ascending particle order: the chunks `lo..hi` cover the particle.
+pub struct RowCursor<'a> {
+    spans: &'a [(usize, usize)],
+    rows: &'a [Vec<Row>],
+    lo: usize,
+    hi: usize,
+}
+
+impl RowCursor<'_> {
+    /// Force and torque of the bonds on particle `p`, which must not be below the last call's.
+    #[inline]
+    pub fn sum(&mut self, p: usize) -> (DVec3, DVec3) {
+        let n = self.spans.len();
+        while self.lo < n && self.spans[self.lo].1 <= p {
+            self.lo += 1;
+        }
+        while self.hi < n && self.spans[self.hi].0 <= p {
+            self.hi += 1;
+        }
+        let (mut f, mut t) = (DVec3::ZERO, DVec3::ZERO);
+        for c in self.lo..self.hi {
+            let r = &self.rows[c][p - self.spans[c].0].0;
+            f += DVec3::new(r[0], r[1], r[2]);
+            t += DVec3::new(r[3], r[4], r[5]);
+        }
+        (f, t)
+    }
+}
+
+/// Where a chunk puts its shares.
+pub enum Sums<'s> {
+    /// Each slot's second-end share into `out` (one entry per slot of the chunk), the
+    /// first-end sums into the owned particles.
+    Buffer {
+        /// The chunk's slots' entries.
+        out: &'s mut [EndForce],
+        /// The owned particles.
+        owned: Owned<'s>,
+    },
+    /// Both ends' shares summed into `rows[p - first]` for particle p (force, then torque),
+    /// which must cover every end of the chunk's slots; the kernel zeroes them first.
+    Rows {
+        /// The particle of `rows[0]`.
+        first: usize,
+        /// The rows.
+        rows: &'s mut [Row],
+    },
+}
 
 /// What the kernel reads.
 pub struct BondStage<'a> {
@@ -92,8 +231,9 @@ pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
     bounds
 }
 
-/// The first-end sums of a chunk, added in slot order into one [`Row`] per owned particle
-/// (force, then torque), which starts at zero, and written to the owned particles at the end.
+/// The sums of a chunk, added in slot order into one [`Row`] per particle (force, then
+/// torque), which starts at zero: the first ends', and in the rows layout the second ends'
+/// too; in the buffer layout they are written to the owned particles at the end.
 /// The subtractions of one particle follow each other (its slots are consecutive), so its
 /// row stays in the first-level cache, and no branch or call breaks the kernel's flow. A slot
 /// subtracts (F_j, -T_i): the force opposite to the second end's, and the torque T_i, as
@@ -104,29 +244,30 @@ pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
 /// 10-20% slower (alternating runs), because the call spilled every vector register; a
 /// branch-free running sum stored at every slot made the whole step 20% slower (both builds
 /// run at once, one per core).
-struct FirstEnds<'s> {
+struct EndSums<'s> {
     first: usize,
     rows: &'s mut [Row],
 }
 
 thread_local! {
-    /// Each worker's rows for [`FirstEnds`], grown to the largest chunk it has run: 64 bytes
+    /// Each worker's rows for [`EndSums`] in the buffer layout, grown to the largest chunk it has run: 64 bytes
     /// per particle the chunk owns (about 90 for 512 slots of an hcp sample).
     static ROWS: std::cell::RefCell<Vec<Row>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-impl<'s> FirstEnds<'s> {
-    /// Adds a group's shares: lane `l` of `force_j` and `torque_i` to particle `p[l]`, for
-    /// lanes `0..valid`, in lane order.
+impl<'s> EndSums<'s> {
+    /// Subtracts a group's `a` and `b` (lane `l`'s from particle `p[l]`'s row), for lanes
+    /// `0..valid`, in lane order: a first end's share is (F_j, -T_i), a second end's
+    /// (-F_j, -T_j), as x - (-y) is x + y bit for bit.
     ///
-    /// Callers ensure every `p[l]` is an owned particle: `chunk` asserts that every first end
-    /// of its slots lies in the owned range.
+    /// Callers ensure every `p[l]` has a row: `chunk` asserts that every end of its slots
+    /// (every first end, in the buffer layout) lies in the rows' range.
     #[inline(always)]
-    fn add<L: Lanes>(&mut self, p: L::Arr<usize>, force_j: V3<L>, torque_i: V3<L>, valid: usize) {
+    fn sub<L: Lanes>(&mut self, p: L::Arr<usize>, a: V3<L>, b: V3<L>, valid: usize) {
         let at = L::lanes(|l| p[l] - self.first);
         debug_assert!((0..valid).all(|l| at[l] < self.rows.len()));
         // SAFETY: at[l] < rows.len() for l < valid, see above; valid <= L::N.
-        unsafe { L::sub_rows(force_j, -torque_i, self.rows, at, valid) };
+        unsafe { L::sub_rows(a, b, self.rows, at, valid) };
     }
 
     /// Writes the sums to the owned particles.
@@ -178,56 +319,50 @@ impl<'a> BondStage<'a> {
         }
     }
 
-    /// Evaluates slots `first..first + out.len()`, with the widest SIMD the CPU has: each slot's
-    /// second-end share into `out`, the first-end shares summed into `owned`, whose particles
-    /// must include every first end of these slots (slots sorted by first end, [`chunk_bounds`]).
-    pub fn run_chunk(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
+    /// Evaluates slots `first..first + n`, with the widest SIMD the CPU has, into `sums`
+    /// (slots sorted by first end, [`chunk_bounds`]; in the buffer layout the owned particles
+    /// must include every first end of these slots and `out` hold `n` entries).
+    pub fn run_chunk(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f")
                 && std::arch::is_x86_feature_detected!("avx512vl")
             {
                 // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(first, out, owned) };
+                return unsafe { self.run_chunk_avx512(first, n, sums) };
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(first, out, owned) };
+                return unsafe { self.run_chunk_avx2(first, n, sums) };
             }
         }
-        self.chunk::<F4>(first, out, owned)
+        self.chunk::<F4>(first, n, sums)
     }
 
     /// AVX2: four lanes in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn run_chunk_avx2(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
-        self.chunk::<super::lanes::F4Avx>(first, out, owned)
+    fn run_chunk_avx2(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
+        self.chunk::<super::lanes::F4Avx>(first, n, sums)
     }
 
     /// AVX-512: eight lanes in one register.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
-    fn run_chunk_avx512(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
-        self.chunk::<super::lanes::F8Avx512>(first, out, owned)
+    fn run_chunk_avx512(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
+        self.chunk::<super::lanes::F8Avx512>(first, n, sums)
     }
 
     /// The portable path, for testing the SIMD ones against.
-    pub fn run_chunk_portable(
-        &self,
-        first: usize,
-        out: &mut [EndForce],
-        owned: Owned,
-    ) -> ChunkResult {
-        self.chunk::<F4>(first, out, owned)
+    pub fn run_chunk_portable(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
+        self.chunk::<F4>(first, n, sums)
     }
 
     #[inline(always)]
-    fn chunk<L: Lanes>(&self, first: usize, out: &mut [EndForce], owned: Owned) -> ChunkResult {
+    fn chunk<L: Lanes>(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
         let mut res = ChunkResult::default();
-        let n = out.len();
         // The unchecked loads in `group` rely on these bounds, checked once per chunk.
         let b = self.bonds;
         let np = self.x.len();
@@ -251,15 +386,23 @@ impl<'a> BondStage<'a> {
             .iter()
             .zip(first_ends.iter().skip(1))
             .fold(true, |ok, (&a, &z)| ok & (a <= z));
-        let (lo, hi) = (owned.first, owned.first + owned.force.len());
+        // The particles with rows: the owned ones in the buffer layout, where only the first
+        // ends need one, else the rows' span, which must hold the second ends too.
+        let (lo, hi, seconds_too) = match &sums {
+            Sums::Buffer { out, owned } => {
+                assert!(out.len() == n && owned.torque.len() == owned.force.len());
+                (owned.first, owned.first + owned.force.len(), false)
+            }
+            Sums::Rows { first, rows } => (*first, first + rows.len(), true),
+        };
         assert!(
-            owned.torque.len() == owned.force.len()
-                && sorted
+            sorted
                 && first_ends
                     .first()
                     .zip(first_ends.last())
-                    .is_none_or(|(&a, &z)| lo <= a as usize && (z as usize) < hi),
-            "slots not sorted by first end, or a first end outside the owned particles"
+                    .is_none_or(|(&a, &z)| lo <= a as usize && (z as usize) < hi)
+                && (n == 0 || !seconds_too || (last_end as usize) < hi),
+            "slots not sorted by first end, or an end outside the chunk's rows"
         );
         assert!(
             4 * np < i32::MAX as usize,
@@ -267,36 +410,46 @@ impl<'a> BondStage<'a> {
         );
         const _: () =
             assert!(std::mem::size_of::<DVec3>() == 24 && std::mem::size_of::<DQuat>() == 32);
-        let mut sums = LaneSums::default();
-        // Taken out of the thread's cell and put back, rather than borrowed in a closure: a
-        // closure would not inherit the SIMD path's target features.
-        let mut rows = ROWS.take();
-        rows.clear();
-        rows.resize(owned.force.len(), Row::default());
-        let mut ends = FirstEnds {
-            first: owned.first,
-            rows: &mut rows,
-        };
-        self.slots::<L>(first, out, &mut res, &mut sums, &mut ends);
-        ends.finish(owned);
-        ROWS.set(rows);
-        res.contact_energy = sums.energy.iter().sum();
-        res.dissipation = sums.power.iter().sum();
+        let mut lane_sums = LaneSums::default();
+        match sums {
+            Sums::Buffer { out, owned } => {
+                // Taken out of the thread's cell and put back, rather than borrowed in a
+                // closure: a closure would not inherit the SIMD path's target features.
+                let mut rows = ROWS.take();
+                rows.clear();
+                rows.resize(owned.force.len(), Row::default());
+                let mut ends = EndSums {
+                    first: owned.first,
+                    rows: &mut rows,
+                };
+                self.slots::<L>(first, n, Some(out), &mut res, &mut lane_sums, &mut ends);
+                ends.finish(owned);
+                ROWS.set(rows);
+            }
+            Sums::Rows { first: p0, rows } => {
+                rows.fill(Row::default());
+                let mut ends = EndSums { first: p0, rows };
+                self.slots::<L>(first, n, None, &mut res, &mut lane_sums, &mut ends);
+            }
+        }
+        res.contact_energy = lane_sums.energy.iter().sum();
+        res.dissipation = lane_sums.power.iter().sum();
         res
     }
 
-    /// The chunk's slots, group by group.
+    /// The chunk's `n` slots, group by group; second-end shares into `out` where given, else
+    /// into `ends`.
     #[inline(always)]
     fn slots<L: Lanes>(
         &self,
         first: usize,
-        out: &mut [EndForce],
+        n: usize,
+        mut out: Option<&mut [EndForce]>,
         res: &mut ChunkResult,
         sums: &mut LaneSums,
-        ends: &mut FirstEnds,
+        ends: &mut EndSums,
     ) {
         let b = self.bonds;
-        let n = out.len();
         let mut k = 0;
         while k < n {
             // The second ends of the group PREFETCH_SLOTS ahead: their particles lie anywhere,
@@ -311,34 +464,36 @@ impl<'a> BondStage<'a> {
                 }
             }
             let valid = (n - k).min(L::N);
-            let group = &mut out[k..k + valid];
+            let group = out.as_deref_mut().map(|o| &mut o[k..k + valid]);
             // Slot k's contact energy and power go to sums slot k % 8 with any lane width.
             let at_sum = k % LaneSums::WIDTH;
             let acc = (&mut *res, &mut *sums, &mut *ends);
             if valid == L::N {
-                self.group::<L, true>(first + k, group, acc, at_sum);
+                self.group::<L, true>(first + k, valid, group, acc, at_sum);
             } else {
-                self.group::<L, false>(first + k, group, acc, at_sum);
+                self.group::<L, false>(first + k, valid, group, acc, at_sum);
             }
             k += L::N;
         }
     }
 
-    /// Slots `base..base + out.len()` into `out` (1 to `L::N` of them). A `FULL` group loads
-    /// its per-bond data with one vector load per quantity; a short one repeats its last slot
-    /// in the lanes past `out.len()`, whose results are discarded.
+    /// Slots `base..base + valid` (1 to `L::N` of them): the second ends' shares into `out`
+    /// (`valid` entries) where given, else into `ends`. A `FULL` group loads its per-bond data
+    /// with one vector load per quantity; a short one repeats its last slot in the lanes past
+    /// `valid`, whose results are discarded.
     #[inline(always)]
     fn group<L: Lanes, const FULL: bool>(
         &self,
         base: usize,
-        out: &mut [EndForce],
-        (res, sums, ends): (&mut ChunkResult, &mut LaneSums, &mut FirstEnds),
+        valid: usize,
+        out: Option<&mut [EndForce]>,
+        (res, sums, ends): (&mut ChunkResult, &mut LaneSums, &mut EndSums),
         at_sum: usize,
     ) {
-        let valid = if FULL { L::N } else { out.len() };
+        let valid = if FULL { L::N } else { valid };
         let b = self.bonds;
         let s: L::Arr<usize> = L::lanes(|l| base + l.min(valid - 1));
-        // SAFETY (loads): `chunk` asserted base + out.len() <= b.len() and every array's
+        // SAFETY (loads): `chunk` asserted base + valid <= b.len() and every array's
         // length; a FULL group has all L::N slots in range.
         let load = |v: &[f64]| -> L {
             if FULL {
@@ -482,19 +637,27 @@ impl<'a> BondStage<'a> {
         } else {
             beam_terms
         };
-        if FULL {
-            const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
-            // SAFETY: a FULL group's `out` holds L::N entries of six f64 each (EndForce is
-            // repr(C), two DVec3 of three f64).
-            unsafe { L::store_pairs(force, t_j, out.as_mut_ptr().cast::<f64>()) };
-        } else {
-            let (force_l, t_j) = (force.unpack(), t_j.unpack());
-            for (l, slot) in out.iter_mut().enumerate() {
-                slot.force = force_l[l];
-                slot.torque = t_j[l];
+        let first_ends = L::lanes(|l| at(&b.i, s[l]) as usize);
+        match out {
+            Some(out) if FULL => {
+                const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
+                // SAFETY: a FULL group's `out` holds L::N entries of six f64 each (EndForce
+                // is repr(C), two DVec3 of three f64).
+                unsafe { L::store_pairs(force, t_j, out.as_mut_ptr().cast::<f64>()) };
+            }
+            Some(out) => {
+                let (force_l, t_j) = (force.unpack(), t_j.unpack());
+                for (l, slot) in out.iter_mut().enumerate() {
+                    slot.force = force_l[l];
+                    slot.torque = t_j[l];
+                }
+            }
+            None => {
+                let second_ends = L::lanes(|l| at(&b.j, s[l]) as usize);
+                ends.sub::<L>(second_ends, -force, -t_j, valid);
             }
         }
-        ends.add::<L>(L::lanes(|l| at(&b.i, s[l]) as usize), force, t_i, valid);
+        ends.sub::<L>(first_ends, force, -t_i, valid);
     }
 }
 
@@ -686,12 +849,12 @@ mod tests {
         (sim, c)
     }
 
-    /// Runs `run` over slots `0..n` owning every particle; returns the slots' second-end
-    /// shares, the particles' first-end sums and the chunk's result.
+    /// Runs `run` over slots `0..n` in the buffer layout, owning every particle; returns the
+    /// slots' second-end shares, the particles' first-end sums and the chunk's result.
     fn evaluate(
         n: usize,
         np: usize,
-        run: impl FnOnce(&mut [EndForce], Owned) -> ChunkResult,
+        run: impl FnOnce(Sums) -> ChunkResult,
     ) -> (Vec<EndForce>, Vec<DVec3>, Vec<DVec3>, ChunkResult) {
         let mut out = vec![EndForce::default(); n];
         // Stale values in the sums must be overwritten.
@@ -701,8 +864,23 @@ mod tests {
             force: &mut force,
             torque: &mut torque,
         };
-        let res = run(&mut out, owned);
+        let res = run(Sums::Buffer {
+            out: &mut out,
+            owned,
+        });
         (out, force, torque, res)
+    }
+
+    /// Runs `run` over slots `0..n` in the rows layout, one row per particle (stale values
+    /// that the kernel must clear); returns the rows' bits and the chunk's result.
+    fn evaluate_rows(np: usize, run: impl FnOnce(Sums) -> ChunkResult) -> (Vec<u64>, ChunkResult) {
+        let mut rows = vec![Row([1.0; 8]); np];
+        let res = run(Sums::Rows {
+            first: 0,
+            rows: &mut rows,
+        });
+        let bits = rows.iter().flat_map(|r| r.0.map(f64::to_bits)).collect();
+        (bits, res)
     }
 
     #[test]
@@ -716,9 +894,9 @@ mod tests {
             let stage = BondStage::new(p, &sim.bonds, &c, &params, 1e-8);
             // An odd length exercises the padded last group.
             let n = sim.bonds.len() - 3;
-            let (fast, f_fast, t_fast, rf) = evaluate(n, np, |o, w| stage.run_chunk(0, o, w));
+            let (fast, f_fast, t_fast, rf) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
             let (portable, f_port, t_port, rp) =
-                evaluate(n, np, |o, w| stage.run_chunk_portable(0, o, w));
+                evaluate(n, np, |w| stage.run_chunk_portable(0, n, w));
             assert_eq!(fast, portable);
             assert_eq!((&f_fast, &t_fast), (&f_port, &t_port));
             // The AVX2 path too, where the CPU has it (the dispatcher may have taken AVX-512).
@@ -728,7 +906,7 @@ mod tests {
             {
                 // SAFETY: AVX2 and FMA are available, checked just above.
                 let (avx2, f_avx2, t_avx2, ra) =
-                    evaluate(n, np, |o, w| unsafe { stage.run_chunk_avx2(0, o, w) });
+                    evaluate(n, np, |w| unsafe { stage.run_chunk_avx2(0, n, w) });
                 assert_eq!(avx2, portable);
                 assert_eq!((&f_avx2, &t_avx2), (&f_port, &t_port));
                 assert_eq!(ra.broke, rp.broke);
@@ -816,7 +994,128 @@ mod tests {
                     t_fast[a]
                 );
             }
+
+            // The rows layout: the same bits on every path, and each particle's row the sum of
+            // its first-end sums and its second-end shares (in another order, so to rounding).
+            let (rows_fast, rr) = evaluate_rows(np, |w| stage.run_chunk(0, n, w));
+            let (rows_port, _) = evaluate_rows(np, |w| stage.run_chunk_portable(0, n, w));
+            assert_eq!(rows_fast, rows_port);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: AVX2 and FMA are available, checked just above.
+                let (rows_avx2, _) =
+                    evaluate_rows(np, |w| unsafe { stage.run_chunk_avx2(0, n, w) });
+                assert_eq!(rows_avx2, rows_port);
+            }
+            assert_eq!(rr.broke, rf.broke);
+            assert_eq!(rr.contacts, rf.contacts);
+            assert_eq!(rr.contact_energy.to_bits(), rf.contact_energy.to_bits());
+            let second = crate::dem::incidence::SecondEnds::build(np, &b.j[..n]);
+            for a in 0..np {
+                let row = |c: usize| f64::from_bits(rows_fast[8 * a + c]);
+                let (f, t) = second.gather(a, &fast, (f_fast[a], t_fast[a]));
+                let scale = |v: DVec3| {
+                    let mut s = v.length() + 1e-30;
+                    for &k in second.slots(a) {
+                        s += fast[k as usize].force.length() + fast[k as usize].torque.length();
+                    }
+                    s + want_first[a].2 + want_first[a].3
+                };
+                let (rf_, rt_) = (
+                    DVec3::new(row(0), row(1), row(2)),
+                    DVec3::new(row(3), row(4), row(5)),
+                );
+                assert!(close(rf_, f, scale(f)), "particle {a}: {rf_} vs {f}");
+                assert!(close(rt_, t, scale(t)), "particle {a}: {rt_} vs {t}");
+                assert_eq!((row(6), row(7)), (0.0, 0.0), "padding of particle {a}");
+            }
         }
+    }
+
+    #[test]
+    fn layout_takes_rows_for_layered_numbering_and_buffer_for_random() {
+        // Slots (i, j) of a chain of n particles in layers of 100: each particle bonds to the
+        // next one and to the one a layer on.
+        let n = 100_000;
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for p in 0..n as u32 {
+            for q in [p + 1, p + 100] {
+                if (q as usize) < n {
+                    pairs.push((p, q));
+                }
+            }
+        }
+        let (i, j): (Vec<u32>, Vec<u32>) = pairs.iter().copied().unzip();
+        let layered = BondLayout::plan(&i, &j, n);
+        assert!(layered.rows());
+        assert_eq!(layered.spans.len(), layered.chunks.len() - 1);
+        for (c, w) in layered.chunks.windows(2).enumerate() {
+            let (lo, end) = layered.spans[c];
+            assert_eq!(lo, w[0].1);
+            for k in w[0].0..w[1].0 {
+                assert!(lo <= i[k] as usize && (j[k] as usize) < end, "slot {k}");
+            }
+        }
+        assert!(
+            layered
+                .spans
+                .windows(2)
+                .all(|s| s[0].0 <= s[1].0 && s[0].1 <= s[1].1)
+        );
+        // Rows only a fraction past the owned particles: 16 chunks of about 12,500 particles
+        // reach 100 beyond.
+        let rows: usize = layered.spans.iter().map(|(a, b)| b - a).sum();
+        assert!(rows < n + 20 * 100, "{rows} rows");
+
+        // The same pairs with the particles renumbered at random: second ends anywhere.
+        let mut perm: Vec<u32> = (0..n as u32).collect();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for k in (1..n).rev() {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            perm.swap(k, (state % (k as u64 + 1)) as usize);
+        }
+        let mut shuffled: Vec<(u32, u32)> = pairs
+            .iter()
+            .map(|&(a, b)| {
+                let (a, b) = (perm[a as usize], perm[b as usize]);
+                (a.min(b), a.max(b))
+            })
+            .collect();
+        shuffled.sort_unstable();
+        let (i, j): (Vec<u32>, Vec<u32>) = shuffled.into_iter().unzip();
+        let random = BondLayout::plan(&i, &j, n);
+        assert!(!random.rows());
+        assert_eq!(random.chunks, chunk_bounds(&i, n, BUFFER_CHUNK));
+    }
+
+    #[test]
+    fn row_cursor_adds_the_covering_chunks_in_order() {
+        let spans = [(0, 3), (2, 5), (4, 5), (6, 7)];
+        let row = |v: f64| Row([v, 0.0, 0.0, -v, 0.0, 0.0, 0.0, 0.0]);
+        // rows[c][p - lo] = 10^c (p + 1): every particle's sum shows which chunks it took.
+        let rows: Vec<Vec<Row>> = spans
+            .iter()
+            .enumerate()
+            .map(|(c, &(lo, end))| {
+                (lo..end)
+                    .map(|p| row(10f64.powi(c as i32) * (p + 1) as f64))
+                    .collect()
+            })
+            .collect();
+        let reader = BondRows::new(&spans, &rows);
+        let want = [1.0, 2.0, 3.0 + 30.0, 40.0, 50.0 + 500.0, 0.0, 7000.0];
+        for start in 0..want.len() {
+            let mut cursor = reader.cursor(start).unwrap();
+            for (p, &w) in want.iter().enumerate().skip(start) {
+                let (f, t) = cursor.sum(p);
+                assert_eq!((f.x, t.x), (w, -w), "particle {p} from {start}");
+            }
+        }
+        assert!(BondRows::new(&[], &[]).cursor(0).is_none());
     }
 
     #[test]

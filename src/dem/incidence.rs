@@ -6,8 +6,9 @@
 //!
 //! Two layouts: [`Incidence`] lists both ends of every pair ([`PairForce`] slots, for the
 //! Verlet contacts); [`SecondEnds`] lists only the second end of each bond ([`EndForce`]
-//! slots), because the bond kernel sums each particle's first-end bonds itself, in slot order
-//! ([`super::bond_stage`]), and leaves only the second ends to gather.
+//! slots): in the bond stage's buffer layout the kernel sums each particle's first-end bonds
+//! itself, in slot order ([`super::bond_stage`]), and leaves only the second ends to gather
+//! (in its rows layout it sums both, and the lists serve only to count bonds per particle).
 
 use glam::DVec3;
 

@@ -3,9 +3,11 @@
 //! [`Simulation::step`] is the whole pipeline of one time step, stage by stage. Each stage is a
 //! method that loops over particles, bonds or contact pairs in parallel (rayon) in fixed-size
 //! chunks; pair forces go to per-pair buffers and are gathered per particle in a fixed order
-//! (a bond's first-end share is summed by the bond stage itself, in slot order, over chunks
-//! that own whole particles), and every sum is formed chunk by chunk in index order, so
-//! results are bit-identical for any thread count.
+//! (the bond stage sums its slots' shares itself, in slot order, into rows per chunk that the
+//! gather adds in chunk order, or, for a sample numbered at random, a bond's first-end share
+//! over chunks that own whole particles and its second-end share into a buffer; see
+//! [`super::bond_stage`]), and every sum is formed chunk by chunk in index order, so results
+//! are bit-identical for any thread count.
 
 use std::time::Instant;
 
@@ -13,11 +15,12 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::beam::{BeamStiffness, BreakMode, beam_bond};
-use super::bond_stage::{BondStage, ChunkResult, Owned, chunk_bounds};
+use super::bond_stage::{BondLayout, BondRows, BondStage, ChunkResult, Owned, Sums};
 use super::contact_stage::{ContactStage, ContactSums};
 use super::hertz::{Body, ContactCoefficients};
 use super::incidence::{EndForce, PairForce, SecondEnds};
 use super::integrator::{FirstHalf, half_kick};
+use super::lanes::Row;
 use super::neighbors::{Drift, VerletList};
 use super::plate::plate_contact;
 use super::stability::{CriticalStep, bond_critical_step, contact_critical_step};
@@ -157,10 +160,14 @@ pub struct Simulation {
     pub timers: StageTimes,
     /// Each particle's second-end bond slots.
     bond_incidence: SecondEnds,
-    /// Each bond slot's share on its second particle (the first's is summed by the kernel).
+    /// In the buffer layout, each slot's share on its second particle (the first's is summed
+    /// by the kernel); empty in the rows layout.
     bond_buffer: Vec<EndForce>,
-    /// The bond stage's chunks ([`chunk_bounds`]).
-    bond_chunks: Vec<(usize, usize)>,
+    /// The bond stage's chunks, and where its second ends' shares go.
+    bond_layout: BondLayout,
+    /// In the rows layout, each chunk's sums over the particles of its span; empty in the
+    /// buffer layout.
+    bond_rows: Vec<Vec<Row>>,
     contact_buffer: Vec<PairForce>,
     particle_coeff: ContactCoefficients,
     plate_coeff: ContactCoefficients,
@@ -231,13 +238,13 @@ impl Simulation {
             it.friction,
         );
         let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
-        let bond_incidence = SecondEnds::build(particles.len(), &bonds.j);
         let mut sim = Self {
             params: params.clone(),
             n_bonds_initial: bonds.len(),
             timers: StageTimes::default(),
-            bond_buffer: vec![EndForce::default(); bonds.len()],
-            bond_chunks: chunk_bounds(&bonds.i, particles.len(), CHUNK),
+            bond_buffer: Vec::new(),
+            bond_layout: BondLayout::default(),
+            bond_rows: Vec::new(),
             particles,
             bonds,
             contacts: VerletList::default(),
@@ -246,7 +253,7 @@ impl Simulation {
             time: 0.0,
             steps: 0,
             first_contact: None,
-            bond_incidence,
+            bond_incidence: SecondEnds::default(),
             contact_buffer: Vec::new(),
             particle_coeff,
             plate_coeff,
@@ -254,6 +261,7 @@ impl Simulation {
             new_breaks: Vec::new(),
         };
         sim.check_time_step(0.0)?;
+        sim.lay_out_bonds();
         sim.rebuild_neighbors();
         sim.prime();
         Ok(sim)
@@ -323,12 +331,14 @@ impl Simulation {
     ///    summary of the displacements, [`Drift`]);
     /// 3. [`Self::compute_bonds`]: every bond slot: beam law of intact bonds, breaking those
     ///    that meet the elliptic rule (they exert no force from this step on), and the Hertz
-    ///    contact of the slot's two particles; the first end's share is summed into its
-    ///    particle's force and torque, the second end's goes to the bond buffer;
+    ///    contact of the slot's two particles; both ends' shares are summed into the chunk's
+    ///    rows (or the first end's into its particle, the second end's into the bond buffer:
+    ///    [`BondLayout`]);
     /// 4. [`Self::compute_contacts`]: Hertz law of every Verlet candidate (pairs without an
     ///    intact bond) into the contact buffer;
-    /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds (the first-end sum plus the
-    ///    second-end slots), contacts and plate, second half kick;
+    /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds (the rows of the chunks that
+    ///    cover the particle, or its first-end sum plus its second-end slots), contacts and
+    ///    plate, second half kick;
     /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at a later rebuild).
     pub fn step(&mut self) {
         let dt = self.params.run.time_step_s;
@@ -427,6 +437,25 @@ impl Simulation {
         stale
     }
 
+    /// Plans the bond stage's chunks for the current slots and sizes its rows or its buffer
+    /// (allocates: only when the sample is set up and after a compaction).
+    fn lay_out_bonds(&mut self) {
+        let n = self.particles.len();
+        self.bond_incidence = SecondEnds::build(n, &self.bonds.j);
+        self.bond_layout = BondLayout::plan(&self.bonds.i, &self.bonds.j, n);
+        if self.bond_layout.rows() {
+            let spans = &self.bond_layout.spans;
+            self.bond_rows = spans
+                .iter()
+                .map(|&(a, b)| vec![Row::default(); b - a])
+                .collect();
+            self.bond_buffer = Vec::new();
+        } else {
+            self.bond_rows = Vec::new();
+            self.bond_buffer = vec![EndForce::default(); self.bonds.len()];
+        }
+    }
+
     /// Builds the Verlet list of the pairs that have no bond slot. Once more than
     /// [`COMPACT_FRACTION`] of the slots are broken, they are compacted out first and their
     /// pairs, if close, join the list; until then a broken slot keeps its pair's contact.
@@ -434,10 +463,7 @@ impl Simulation {
         let broken = self.bonds.broken.iter().filter(|&&b| b).count();
         if broken as f64 > COMPACT_FRACTION * self.bonds.len() as f64 {
             self.bonds.compact();
-            let n = self.particles.len();
-            self.bond_incidence = SecondEnds::build(n, &self.bonds.j);
-            self.bond_chunks = chunk_bounds(&self.bonds.i, n, CHUNK);
-            self.bond_buffer.truncate(self.bonds.len());
+            self.lay_out_bonds();
         }
         // Slots are sorted by first end (pairs come with i < j), so each particle's second ends
         // are one run of `bonds.j`, from offsets[i] to offsets[i + 1].
@@ -483,8 +509,7 @@ impl Simulation {
     /// with the half-step velocities (first order in dt), which keeps the energy balance closed
     /// while bonds break. `dt` is 0 when priming the forces at t = 0.
     fn compute_bonds(&mut self, dt: f64) -> (f64, f64, f64, usize) {
-        // The first-end sums go straight to the particles' force and torque, whose values of
-        // the last step stage 1 has used; the gather (stage 5) adds the rest.
+        // Out of the particles while the stage reads them (the buffer layout writes them).
         let (mut force, mut torque) = (
             std::mem::take(&mut self.particles.f),
             std::mem::take(&mut self.particles.t),
@@ -496,27 +521,44 @@ impl Simulation {
             &self.params,
             dt,
         );
-        let mut units = Vec::with_capacity(self.bond_chunks.len());
-        let (mut out, mut f, mut t) = (&mut self.bond_buffer[..], &mut force[..], &mut torque[..]);
-        for w in self.bond_chunks.windows(2) {
-            let (slots, owned) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
-            let (o, o_rest) = std::mem::take(&mut out).split_at_mut(slots);
-            let (fo, f_rest) = std::mem::take(&mut f).split_at_mut(owned);
-            let (to, t_rest) = std::mem::take(&mut t).split_at_mut(owned);
-            (out, f, t) = (o_rest, f_rest, t_rest);
-            units.push((w[0], o, fo, to));
-        }
-        let parts: Vec<ChunkResult> = units
-            .into_par_iter()
-            .map(|((first, p), out, force, torque)| {
-                let owned = Owned {
-                    first: p,
-                    force,
-                    torque,
-                };
-                stage.run_chunk(first, out, owned)
-            })
-            .collect();
+        let layout = &self.bond_layout;
+        let parts: Vec<ChunkResult> = if layout.rows() {
+            // Both ends' shares go to the chunks' rows, which the gather (stage 5) sums.
+            self.bond_rows
+                .par_iter_mut()
+                .zip(layout.chunks.par_windows(2))
+                .zip(layout.spans.par_iter())
+                .map(|((rows, w), &(lo, _))| {
+                    let sums = Sums::Rows { first: lo, rows };
+                    stage.run_chunk(w[0].0, w[1].0 - w[0].0, sums)
+                })
+                .collect()
+        } else {
+            // The first-end sums go straight to the particles' force and torque, whose values
+            // of the last step stage 1 has used; the gather adds the buffer's second ends.
+            let mut units = Vec::with_capacity(layout.chunks.len());
+            let (mut out, mut f, mut t) =
+                (&mut self.bond_buffer[..], &mut force[..], &mut torque[..]);
+            for w in layout.chunks.windows(2) {
+                let (slots, owned) = (w[1].0 - w[0].0, w[1].1 - w[0].1);
+                let (o, o_rest) = std::mem::take(&mut out).split_at_mut(slots);
+                let (fo, f_rest) = std::mem::take(&mut f).split_at_mut(owned);
+                let (to, t_rest) = std::mem::take(&mut t).split_at_mut(owned);
+                (out, f, t) = (o_rest, f_rest, t_rest);
+                units.push((w[0], o, fo, to));
+            }
+            units
+                .into_par_iter()
+                .map(|((first, p), out, force, torque)| {
+                    let owned = Owned {
+                        first: p,
+                        force,
+                        torque,
+                    };
+                    stage.run_chunk(first, out.len(), Sums::Buffer { out, owned })
+                })
+                .collect()
+        };
         self.particles.f = force;
         self.particles.t = torque;
         let (mut released, mut energy, mut power, mut count) = (0.0, 0.0, 0.0, 0);
@@ -581,6 +623,7 @@ impl Simulation {
         let p = &mut self.particles;
         let (x, radius, inv_mass, inv_inertia) = (&p.x, &p.radius, &p.inv_mass, &p.inv_inertia);
         let (bond_inc, bond_buf) = (&self.bond_incidence, &self.bond_buffer);
+        let bond_rows = BondRows::new(&self.bond_layout.spans, &self.bond_rows);
         let (contact_inc, contact_buf) = (&self.contacts.incidence, &self.contact_buffer);
         let plate = &self.plate_coeff;
         let parts: Vec<(f64, f64, f64, usize)> =
@@ -590,12 +633,17 @@ impl Simulation {
                 .enumerate()
                 .map(|(c, ((v, w), (f, t)))| {
                     let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
+                    let mut cover = bond_rows.cursor(c * CHUNK);
                     for k in 0..v.len() {
                         let a = c * CHUNK + k;
-                        bond_inc.prefetch(a + PREFETCH_AHEAD, bond_buf);
                         contact_inc.prefetch(a + PREFETCH_AHEAD, contact_buf);
-                        // f and t hold the first-end bond sums of stage 3.
-                        let (fb, tb) = bond_inc.gather(a, bond_buf, (f[k], t[k]));
+                        let (fb, tb) = if let Some(cover) = cover.as_mut() {
+                            cover.sum(a)
+                        } else {
+                            // f and t hold the first-end bond sums of stage 3.
+                            bond_inc.prefetch(a + PREFETCH_AHEAD, bond_buf);
+                            bond_inc.gather(a, bond_buf, (f[k], t[k]))
+                        };
                         let (fc, tc) = contact_inc.gather(a, contact_buf);
                         let (mut fa, mut ta) = (fb + fc, tb + tc);
                         let body = Body {
