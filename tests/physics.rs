@@ -803,3 +803,97 @@ fn fragmenting_impact_misses_no_contact() {
     );
     assert!(touching > 100_000);
 }
+
+/// `s` with its particles renumbered by a fixed shuffle (bonds keep their order, so each keeps
+/// its drawn thresholds, and get `i < j` in the new numbers).
+fn renumbered(s: &Sample, seed: u64) -> Sample {
+    let n = s.len();
+    let mut new_of: Vec<u32> = (0..n as u32).collect();
+    let mut rng = Rng(seed);
+    for k in (1..n).rev() {
+        let pick = ((0.5 * (rng.uniform() + 1.0) * (k + 1) as f64) as usize).min(k);
+        new_of.swap(k, pick);
+    }
+    let mut out = Sample {
+        position: vec![DVec3::ZERO; n],
+        radius: vec![0.0; n],
+        phase: s.phase.clone(),
+        grain: s.grain.clone(),
+        bonds: Vec::new(),
+    };
+    for (p, &q) in new_of.iter().enumerate() {
+        let q = q as usize;
+        out.position[q] = s.position[p];
+        out.radius[q] = s.radius[p];
+        out.phase[q] = s.phase[p];
+        out.grain[q] = s.grain[p];
+    }
+    out.bonds = s
+        .bonds
+        .iter()
+        .map(|b| {
+            let (i, j) = (new_of[b.i as usize], new_of[b.j as usize]);
+            SampleBond {
+                i: i.min(j),
+                j: i.max(j),
+                ..*b
+            }
+        })
+        .collect();
+    out
+}
+
+#[test]
+fn bond_layouts_and_numbering_change_only_the_rounding() {
+    // A 6 mm hcp ball (10,269 elements, 57,792 bonds) at 120 m/s, numbered layer by layer as
+    // the generator numbers it, so that the bond stage sums both ends of its slots in rows.
+    let mut params = Params::default();
+    params.run.max_time_s = 1e-3;
+    let layered = hcp_ball(6e-3, DVec3::ZERO);
+    let run = |sample: &Sample, buffer: bool, steps: usize| {
+        let speed = ImpactSpeed::Velocity(120.0);
+        let mut impact = Impact::prepare(sample, &params, speed, DQuat::IDENTITY, 5).unwrap();
+        if buffer {
+            impact.sim.use_buffer_layout();
+        }
+        let rows = impact.sim.bond_layout().rows();
+        for _ in 0..steps {
+            impact.sim.step();
+        }
+        (rows, impact.sim.thermo())
+    };
+    let close = |a: &shatter::dem::Thermo, b: &shatter::dem::Thermo, tol: f64| {
+        eprintln!(
+            "kinetic {:.15e} / {:.15e}, bonds {:.15e} / {:.15e}, broken {} / {}",
+            a.kinetic,
+            b.kinetic,
+            a.ledger.bond_energy,
+            b.ledger.bond_energy,
+            a.broken_bonds,
+            b.broken_bonds
+        );
+        assert_eq!(a.broken_bonds, b.broken_bonds);
+        assert!(relative(b.kinetic, a.kinetic) < tol);
+        assert!(relative(b.ledger.bond_energy, a.ledger.bond_energy) < tol);
+        assert!(relative(b.total, a.total) < tol);
+    };
+    // The rows layout against a buffer entry per slot, on the same numbering, 600 steps (6 us:
+    // the contact zone crushed, 543 bonds broken): only the order of each particle's bond
+    // force sum differs, by rounding (1e-16), which over this run grows to 4e-14 of the bond
+    // energy. 1e-12 leaves room for that and catches any share that went astray.
+    let (rows, a) = run(&layered, false, 600);
+    let (rows_b, b) = run(&layered, true, 600);
+    assert!(rows && !rows_b);
+    assert!(a.broken_bonds > 100, "the impact must break bonds");
+    close(&a, &b, 1e-12);
+    // The same ball numbered at random: second ends anywhere, so the planned layout is the
+    // buffer. The bonds' frames and every sum then round differently from the start, and the
+    // difference grows with the breaking: over the first 300 steps (10 bonds broken) it
+    // reaches 3e-10 of the kinetic energy and 1.2e-5 of the (small) bond energy. 1e-4 bounds
+    // both.
+    let shuffled = renumbered(&layered, 17);
+    let (rows, a) = run(&layered, false, 300);
+    let (rows_b, b) = run(&shuffled, false, 300);
+    assert!(rows && !rows_b);
+    close(&a, &b, 1e-4);
+}

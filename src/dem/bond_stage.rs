@@ -86,10 +86,15 @@ impl BondLayout {
         if rows * std::mem::size_of::<Row>() <= i.len() * std::mem::size_of::<EndForce>() {
             Self { chunks, spans }
         } else {
-            Self {
-                chunks: chunk_bounds(i, n, BUFFER_CHUNK),
-                spans: Vec::new(),
-            }
+            Self::buffer(i, n)
+        }
+    }
+
+    /// The buffer layout, whatever the numbering.
+    pub fn buffer(i: &[u32], n: usize) -> Self {
+        Self {
+            chunks: chunk_bounds(i, n, BUFFER_CHUNK),
+            spans: Vec::new(),
         }
     }
 
@@ -1089,7 +1094,7 @@ mod tests {
         let (i, j): (Vec<u32>, Vec<u32>) = shuffled.into_iter().unzip();
         let random = BondLayout::plan(&i, &j, n);
         assert!(!random.rows());
-        assert_eq!(random.chunks, chunk_bounds(&i, n, BUFFER_CHUNK));
+        assert_eq!(random, BondLayout::buffer(&i, n));
     }
 
     #[test]

@@ -168,6 +168,8 @@ pub struct Simulation {
     /// In the rows layout, each chunk's sums over the particles of its span; empty in the
     /// buffer layout.
     bond_rows: Vec<Vec<Row>>,
+    /// The buffer layout even where rows would pay (for comparing the two).
+    buffer_only: bool,
     contact_buffer: Vec<PairForce>,
     particle_coeff: ContactCoefficients,
     plate_coeff: ContactCoefficients,
@@ -245,6 +247,7 @@ impl Simulation {
             bond_buffer: Vec::new(),
             bond_layout: BondLayout::default(),
             bond_rows: Vec::new(),
+            buffer_only: false,
             particles,
             bonds,
             contacts: VerletList::default(),
@@ -437,12 +440,29 @@ impl Simulation {
         stale
     }
 
+    /// The bond stage's chunks and where its second ends' shares go.
+    pub fn bond_layout(&self) -> &BondLayout {
+        &self.bond_layout
+    }
+
+    /// From now on, the bond stage's buffer layout whatever the numbering (tests compare it
+    /// with the rows layout; the results differ only in the order of the force sums).
+    #[doc(hidden)]
+    pub fn use_buffer_layout(&mut self) {
+        self.buffer_only = true;
+        self.lay_out_bonds();
+    }
+
     /// Plans the bond stage's chunks for the current slots and sizes its rows or its buffer
     /// (allocates: only when the sample is set up and after a compaction).
     fn lay_out_bonds(&mut self) {
         let n = self.particles.len();
         self.bond_incidence = SecondEnds::build(n, &self.bonds.j);
-        self.bond_layout = BondLayout::plan(&self.bonds.i, &self.bonds.j, n);
+        self.bond_layout = if self.buffer_only {
+            BondLayout::buffer(&self.bonds.i, n)
+        } else {
+            BondLayout::plan(&self.bonds.i, &self.bonds.j, n)
+        };
         if self.bond_layout.rows() {
             let spans = &self.bond_layout.spans;
             self.bond_rows = spans
