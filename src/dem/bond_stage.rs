@@ -239,9 +239,10 @@ pub fn chunk_bounds(i: &[u32], n: usize, size: usize) -> Vec<(usize, usize)> {
 /// The sums of a chunk, added in slot order into one [`Row`] per particle (force, then
 /// torque), which starts at zero: the first ends', and in the rows layout the second ends'
 /// too; in the buffer layout they are written to the owned particles at the end.
-/// The subtractions of one particle follow each other (its slots are consecutive), so its
-/// row stays in the first-level cache, and no branch or call breaks the kernel's flow. A slot
-/// subtracts (F_j, -T_i): the force opposite to the second end's, and the torque T_i, as
+/// A first end's subtractions follow each other (its slots are consecutive), so its row
+/// stays in the first-level cache; a second end's row lies at most a layer of the sample
+/// ahead, in the second-level cache; no branch or call breaks the kernel's flow. A slot
+/// subtracts (F_j, -T_i) from its first end's row and (-F_j, -T_j) from its second end's, as
 /// x - (-y) is x + y bit for bit.
 ///
 /// Measured against two other forms (`shatter bench`, 12.7 mm, one thread): a running sum in
