@@ -256,8 +256,8 @@ struct EndSums<'s> {
 }
 
 thread_local! {
-    /// Each worker's rows for [`EndSums`] in the buffer layout, grown to the largest chunk it has run: 64 bytes
-    /// per particle the chunk owns (about 90 for 512 slots of an hcp sample).
+    /// Each worker's rows for [`EndSums`] in the buffer layout, grown to the largest chunk it
+    /// has run: 64 bytes per particle the chunk owns (about 90 for 512 slots of an hcp sample).
     static ROWS: std::cell::RefCell<Vec<Row>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
@@ -496,6 +496,8 @@ impl<'a> BondStage<'a> {
         (res, sums, ends): (&mut ChunkResult, &mut LaneSums, &mut EndSums),
         at_sum: usize,
     ) {
+        debug_assert!(valid == L::N || !FULL);
+        // A constant in a FULL group, for the lane loops below to unroll.
         let valid = if FULL { L::N } else { valid };
         let b = self.bonds;
         let s: L::Arr<usize> = L::lanes(|l| base + l.min(valid - 1));
