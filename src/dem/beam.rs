@@ -190,15 +190,16 @@ pub fn beam_law<T: Real>(
     // Fused operations from here on. Each term below that matters at rest (forces, torques,
     // energy, sin^2) is built from eps, b_i, b_j and s, exactly zero there, so it stays zero.
     //
-    // P q and the torques in a reduced form, equal to the module doc's for unit n, e_i and e_j
-    // (so to rounding), from c = n . e, e x b = n - c e and P e = b x n:
+    // P q and T_i in a reduced form, equal to the module doc's for unit n, e_i and e_j (so to
+    // rounding), from c = n . e, e x b = n - c e and P e = b x n:
     //   P q = k_b n x (a_i b_i + a_j b_j) + h (y_i x y_j - s n), a_i = 2 c_i + c_j,
-    //   a_j = c_i + 2 c_j; e_i x (n x g_i) = -c_i g_i - k_b tau n and
-    //   e_j x (n x g_j) = -c_j g_j + k_b tau n, tau = e_j . b_i.
-    // It takes 15 fewer multiplications per bond than the cross products of g_i and g_j.
+    //   a_j = c_i + 2 c_j; e_i x (n x g_i) = -c_i g_i - k_b tau n, tau = e_j . b_i.
+    // T_j follows from the balance of angular momentum, T_i + T_j + d x F_j = 0 with
+    // d x F_j = -n x P q: T_j = n x P q - T_i. Against the cross products of g_i and g_j
+    // this takes about 30 fewer multiplications per bond.
     let two = T::splat(2.0);
     let (c_i, c_j) = (n.dot(g.e_i), n.dot(g.e_j));
-    let (kc_i, kc_j) = (bending * c_i, bending * c_j);
+    let kc_i = bending * c_i;
     let k_tau = bending * g.e_j.dot(b_i);
     let h = torsion * s;
     let bend = b_j.mul_add(
@@ -210,16 +211,11 @@ pub fn beam_law<T: Real>(
     let force_j = q_perp.mul_add(-inv_len, n.scale(-(axial * eps)));
     let yi_yj = g.y_i.dot(g.y_j);
     let w_i = n.mul_add(-yi_yj, g.y_j.scale(n.dot(g.y_i)));
-    let w_j = g.y_i.mul_add(-n.dot(g.y_j), n.scale(yi_yj));
-    let minus_h = -h;
     let torque_i = w_i.mul_add(
-        minus_h,
+        -h,
         n.mul_add(-k_tau, b_j.mul_add(-kc_i, b_i.scale(-(kc_i + kc_i)))),
     );
-    let torque_j = w_j.mul_add(
-        minus_h,
-        n.mul_add(k_tau, b_i.mul_add(-kc_j, b_j.scale(-(kc_j + kc_j)))),
-    );
+    let torque_j = n.cross_fused(q_perp) - torque_i;
 
     let half = T::splat(0.5);
     let (bi2, bj2) = (b_i.dot(b_i), b_j.dot(b_j));
