@@ -4,10 +4,10 @@
 //! hcp sphere, perturbs positions, velocities, spins and orientations (about half the bonds
 //! compressed, so the bonded pairs' contacts are exercised as in an impact), and evaluates
 //! every bond slot REPS times on one thread, in the chunks and layout the simulation plans
-//! ([`BondLayout`]; the hcp sphere gets the rows layout). Prints the minimum and median ns per bond: the
-//! minimum is the figure least disturbed by other load on the machine, so compare builds by
-//! it. With `nocontact`, intact bonded pairs skip their contact (`bonded_contacts = false`),
-//! which shows what the contact part of the kernel costs.
+//! ([`BondLayout`]; the hcp sphere gets the rows layout). Prints the minimum and median ns per
+//! bond: the minimum is the figure least disturbed by other load on the machine, so compare
+//! builds by it. With `nocontact`, intact bonded pairs skip their contact
+//! (`bonded_contacts = false`), which shows what the contact part of the kernel costs.
 
 use std::time::Instant;
 

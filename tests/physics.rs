@@ -889,8 +889,9 @@ fn bond_layouts_and_numbering_change_only_the_rounding() {
     // The same ball numbered at random: second ends anywhere, so the planned layout is the
     // buffer. The bonds' frames and every sum then round differently from the start, and the
     // difference grows with the breaking: over the first 300 steps (10 bonds broken) it
-    // reaches 3e-10 of the kinetic energy and 1.2e-5 of the (small) bond energy. 1e-4 bounds
-    // both.
+    // reaches 2e-10 of the kinetic energy and 2e-7 of the (small) bond energy. How far it
+    // grows depends on the rounding of the law (before its reduced form, 2a237a1: 3e-10 and
+    // 1.2e-5), so 1e-4 bounds both with room for that.
     let shuffled = renumbered(&layered, 17);
     let (rows, a) = run(&layered, false, 300);
     let (rows_b, b) = run(&shuffled, false, 300);
