@@ -169,6 +169,10 @@ impl Impact {
                 if self.sim.time >= max_time - 0.5 * dt {
                     break EndReason::MaxTime;
                 }
+                if (self.sim.steps + 1).is_multiple_of(thermo_every) {
+                    // Its thermo row takes the bond energy from the step's bond stage.
+                    self.sim.want_bond_energy();
+                }
                 self.sim.step();
                 if self.sim.steps.is_multiple_of(thermo_every) {
                     let th = self.thermo_checked()?;
@@ -239,8 +243,9 @@ impl Impact {
         }
     }
 
+    /// The observables after a step ([`Simulation::thermo_after_step`]), checked.
     fn thermo_checked(&self) -> Result<Thermo> {
-        let th = self.sim.thermo();
+        let th = self.sim.thermo_after_step();
         if !th.total.is_finite() || !th.momentum.is_finite() {
             return Err(Error::Diverged {
                 step: self.sim.steps,

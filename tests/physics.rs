@@ -627,6 +627,46 @@ fn ball_impact(speed: f64, max_time_s: f64, seed: u64) -> Impact {
 }
 
 #[test]
+fn bond_stage_energy_is_the_bond_energy_of_the_state_after_the_step() {
+    // The thermo rows of a run take the bond energy from the step's bond stage; it must be
+    // the sum over the bonds intact after the step at the new positions, as a fresh pass
+    // gives it, also in the steps where bonds break. Each term agrees to rounding and the
+    // ~1,900 positive terms are added in another order: 1e-12 bounds both with room.
+    let mut impact = ball_impact(120.0, 1e-4, 5);
+    let sim = &mut impact.sim;
+    let check = |sim: &Simulation| {
+        let (fresh, staged) = (sim.thermo(), sim.thermo_after_step());
+        let (a, b) = (fresh.ledger.bond_energy, staged.ledger.bond_energy);
+        assert!(
+            b == a || relative(b, a) < 1e-12,
+            "bond energy {b} against {a}"
+        );
+        assert_eq!(
+            (fresh.kinetic, fresh.rotational),
+            (staged.kinetic, staged.rotational)
+        );
+        a
+    };
+    // Without asking, the same as thermo (here the rest state's exact 0).
+    assert_eq!(check(sim), 0.0);
+    let (mut broke_while_checked, mut largest) = (0, 0.0f64);
+    for step in 0..3000 {
+        let before = sim.broken_bonds();
+        sim.want_bond_energy();
+        sim.step();
+        if step % 25 == 0 || sim.broken_bonds() > before {
+            largest = largest.max(check(sim));
+            broke_while_checked += sim.broken_bonds() - before;
+        }
+    }
+    assert!(
+        broke_while_checked > 10,
+        "only {broke_while_checked} breaks were checked"
+    );
+    assert!(largest > 1e-4 * impact.energy, "bond energy {largest} J");
+}
+
+#[test]
 fn impact_with_breaking_and_damping_conserves_energy() {
     // A 2 mm hcp ball (389 elements, 1902 bonds) at 120 m/s, Table I parameters, 1e4 steps.
     let mut impact = ball_impact(120.0, 1e-4, 5);

@@ -200,6 +200,9 @@ pub struct BondStage<'a> {
     pub tension_only: bool,
     /// Time step (0 when priming the forces): weights the half-step release of broken bonds.
     pub dt: f64,
+    /// Also sum the energy of the bonds intact after the stage ([`ChunkResult::bond_energy`];
+    /// off by default: it costs the kernel about 2.5% more instructions).
+    pub sum_energy: bool,
 }
 
 /// The particles a chunk owns as first ends, and where their summed shares go.
@@ -297,6 +300,10 @@ pub struct ChunkResult {
     pub dissipation: f64,
     /// Slots whose particles are in contact.
     pub contacts: usize,
+    /// With [`BondStage::sum_energy`], the elastic energy of the slots' bonds that are intact
+    /// after this stage, J (at the positions it evaluated, the terms
+    /// [`super::Simulation::bond_energy`] sums); else 0.
+    pub bond_energy: f64,
     /// Slots broken in this step, with the dominant term.
     pub broke: Vec<(u32, BreakMode)>,
 }
@@ -322,6 +329,7 @@ impl<'a> BondStage<'a> {
             bonded_contacts: params.interaction.bonded_contacts,
             tension_only: params.beams.tension_only,
             dt,
+            sum_energy: false,
         }
     }
 
@@ -440,6 +448,7 @@ impl<'a> BondStage<'a> {
         }
         res.contact_energy = lane_sums.energy.iter().sum();
         res.dissipation = lane_sums.power.iter().sum();
+        res.bond_energy = lane_sums.bond.iter().sum();
         res
     }
 
@@ -614,6 +623,16 @@ impl<'a> BondStage<'a> {
         // The beam's share: `on` is 0 or 1, so multiplying by it keeps or zeroes a term
         // exactly, and a group with every beam on skips the products.
         let beam_share = |v: V3<L>| if all_on { v } else { v.scale(on) };
+        if self.sum_energy {
+            // The energy of the bonds that stay intact (a select, not a product: a broken
+            // slot's energy need not be finite).
+            let stored = if all_on {
+                beam.energy
+            } else {
+                on.select_gt(zero, beam.energy, zero)
+            };
+            sums.add_bond::<L, FULL>(at_sum, valid, stored);
+        }
         let beam_terms = (
             beam_share(beam.force_j),
             beam_share(beam.torque_i),
@@ -689,14 +708,15 @@ pub(super) fn end_offsets<L: Lanes, const FULL: bool>(
     }
 }
 
-/// Per-lane partial sums of a chunk's contact energy and power: slot k of the chunk adds to
-/// entry k % 8 whatever the lane width, and the entries are summed in order at the end, so
-/// the totals are the same bits on the four- and eight-lane paths, and no add waits for the
-/// previous lane's.
+/// Per-lane partial sums of a chunk's contact energy and power, and of its intact bonds'
+/// energy: slot k of the chunk adds to entry k % 8 whatever the lane width, and the entries
+/// are summed in order at the end, so the totals are the same bits on the four- and
+/// eight-lane paths, and no add waits for the previous lane's.
 #[derive(Default)]
 pub(super) struct LaneSums {
     pub(super) energy: [f64; LaneSums::WIDTH],
     pub(super) power: [f64; LaneSums::WIDTH],
+    pub(super) bond: [f64; LaneSums::WIDTH],
 }
 
 impl LaneSums {
@@ -713,22 +733,41 @@ impl LaneSums {
         energy: L,
         power: L,
     ) {
-        let add = |sums: &mut [f64; Self::WIDTH], v: L| {
-            if FULL {
-                let sums = &mut sums[at..at + L::N];
-                let total = (L::from_array(L::lanes(|l| sums[l])) + v).to_array();
-                for (s, t) in sums.iter_mut().zip(0..L::N) {
-                    *s = total[t];
-                }
-            } else {
-                let v = v.to_array();
-                for l in 0..valid {
-                    sums[at + l] += v[l];
-                }
-            }
-        };
-        add(&mut self.energy, energy);
-        add(&mut self.power, power);
+        accumulate::<L, FULL>(&mut self.energy, at, valid, energy);
+        accumulate::<L, FULL>(&mut self.power, at, valid, power);
+    }
+
+    /// Adds lanes `0..valid` of the bonds' `energy` as [`Self::add`] does.
+    #[inline(always)]
+    pub(super) fn add_bond<L: Lanes, const FULL: bool>(
+        &mut self,
+        at: usize,
+        valid: usize,
+        energy: L,
+    ) {
+        accumulate::<L, FULL>(&mut self.bond, at, valid, energy);
+    }
+}
+
+/// Lanes `0..valid` of `v` added to `sums[at..at + valid]` (see [`LaneSums::add`]).
+#[inline(always)]
+fn accumulate<L: Lanes, const FULL: bool>(
+    sums: &mut [f64; LaneSums::WIDTH],
+    at: usize,
+    valid: usize,
+    v: L,
+) {
+    if FULL {
+        let sums = &mut sums[at..at + L::N];
+        let total = (L::from_array(L::lanes(|l| sums[l])) + v).to_array();
+        for (s, t) in sums.iter_mut().zip(0..L::N) {
+            *s = total[t];
+        }
+    } else {
+        let v = v.to_array();
+        for l in 0..valid {
+            sums[at + l] += v[l];
+        }
     }
 }
 

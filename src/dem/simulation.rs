@@ -175,6 +175,10 @@ pub struct Simulation {
     plate_coeff: ContactCoefficients,
     skin: f64,
     new_breaks: Vec<(u32, BreakMode)>,
+    /// The next step's bond stage sums the energy of the bonds intact after it.
+    energy_wanted: bool,
+    /// That sum, from the last step when it was wanted there.
+    staged_energy: Option<f64>,
 }
 
 impl Simulation {
@@ -262,6 +266,8 @@ impl Simulation {
             plate_coeff,
             skin: params.run.neighbor_skin * 2.0 * r_max,
             new_breaks: Vec::new(),
+            energy_wanted: false,
+            staged_energy: None,
         };
         sim.check_time_step(0.0)?;
         sim.lay_out_bonds();
@@ -386,12 +392,19 @@ impl Simulation {
 
     fn update_ledger(
         &mut self,
-        (fracture, bonded_energy, bonded_diss, bonded_n): (f64, f64, f64, usize),
+        (fracture, stored, bonded_energy, bonded_diss, bonded_n): (
+            f64,
+            Option<f64>,
+            f64,
+            f64,
+            usize,
+        ),
         (free_energy, free_diss, free_n): (f64, f64, usize),
         (plate_energy, plate_diss, plate_force, n_plate): (f64, f64, f64, usize),
         dt: f64,
     ) {
         self.ledger.fracture_loss += fracture;
+        self.staged_energy = stored;
         self.ledger.contact_energy = bonded_energy + free_energy + plate_energy;
         self.ledger.plate_force = plate_force;
         self.ledger.plate_contacts = n_plate;
@@ -521,33 +534,43 @@ impl Simulation {
 
     /// Stage 3: every bond slot ([`super::bond_stage`]): beam law and breaking rule of intact
     /// bonds, and the Hertz contact of the slot's pair. Returns (energy released by bonds broken
-    /// now, contact energy, dissipated power, contacts).
+    /// now, energy of the bonds still intact where wanted, contact energy, dissipated power,
+    /// contacts).
     ///
     /// A bond that meets the rule at step n+1 exerts no force in the second half kick: in
     /// velocity Verlet it stopped acting at the half step. The energy it releases is therefore
     /// its energy at t_(n+1/2), U(x_(n+1)) + (dt/2) [F_j . (v_j - v_i) + T_i . w_i + T_j . w_j]
     /// with the half-step velocities (first order in dt), which keeps the energy balance closed
     /// while bonds break. `dt` is 0 when priming the forces at t = 0.
-    fn compute_bonds(&mut self, dt: f64) -> (f64, f64, f64, usize) {
+    fn compute_bonds(&mut self, dt: f64) -> (f64, Option<f64>, f64, f64, usize) {
         // Out of the particles while the stage reads them (the buffer layout writes them).
         let (mut force, mut torque) = (
             std::mem::take(&mut self.particles.f),
             std::mem::take(&mut self.particles.t),
         );
-        let stage = BondStage::new(
-            &self.particles,
-            &self.bonds,
-            &self.particle_coeff,
-            &self.params,
-            dt,
-        );
+        let wanted = std::mem::take(&mut self.energy_wanted);
+        let stage = BondStage {
+            sum_energy: wanted,
+            ..BondStage::new(
+                &self.particles,
+                &self.bonds,
+                &self.particle_coeff,
+                &self.params,
+                dt,
+            )
+        };
         let layout = &self.bond_layout;
         let parts: Vec<ChunkResult> = if layout.rows() {
-            // Both ends' shares go to the chunks' rows, which the gather (stage 5) sums.
+            // Both ends' shares go to the chunks' rows, which the gather (stage 5) sums. Every
+            // chunk is a task of its own (`with_max_len(1)`): rayon would otherwise run chunks
+            // that were never stolen as one sequential leaf, and the thread that ends first
+            // would wait on a leaf of several chunks (there are only 16). Which thread runs a
+            // chunk changes no result.
             self.bond_rows
                 .par_iter_mut()
                 .zip(layout.chunks.par_windows(2))
                 .zip(layout.spans.par_iter())
+                .with_max_len(1)
                 .map(|((rows, w), &(lo, _))| {
                     let sums = Sums::Rows { first: lo, rows };
                     stage.run_chunk(w[0].0, w[1].0 - w[0].0, sums)
@@ -581,9 +604,11 @@ impl Simulation {
         };
         self.particles.f = force;
         self.particles.t = torque;
-        let (mut released, mut energy, mut power, mut count) = (0.0, 0.0, 0.0, 0);
+        let (mut released, mut stored, mut energy, mut power) = (0.0, 0.0, 0.0, 0.0);
+        let mut count = 0;
         for part in parts {
             released += part.released;
+            stored += part.bond_energy;
             energy += part.contact_energy;
             power += part.dissipation;
             count += part.contacts;
@@ -592,7 +617,7 @@ impl Simulation {
                 self.new_breaks.push((b, mode));
             }
         }
-        (released, energy, power, count)
+        (released, wanted.then_some(stored), energy, power, count)
     }
 
     /// Elastic energy stored in the intact bonds, J (a deterministic chunked sum).
@@ -748,8 +773,28 @@ impl Simulation {
             .map(|k| (b.i[k], b.j[k]))
     }
 
-    /// Observables of the current state (deterministic sums).
+    /// Observables of the current state (deterministic sums), with the bond energy summed
+    /// afresh over the intact bonds ([`Self::bond_energy`]).
     pub fn thermo(&self) -> Thermo {
+        self.thermo_with(self.bond_energy())
+    }
+
+    /// Asks the next step's bond stage to sum the energy of the bonds intact after it, for
+    /// [`Self::thermo_after_step`] (costs that step's kernel about 2.5% more instructions).
+    pub fn want_bond_energy(&mut self) {
+        self.energy_wanted = true;
+    }
+
+    /// [`Self::thermo`] right after a [`Self::step`] that [`Self::want_bond_energy`] asked for,
+    /// without its pass over the bonds: the bond energy is the one the step's bond stage
+    /// summed at these very positions (the same terms, added in another order). After a step
+    /// that was not asked, the same as [`Self::thermo`]. Not valid once the particles have
+    /// been changed outside a step.
+    pub fn thermo_after_step(&self) -> Thermo {
+        self.thermo_with(self.staged_energy.unwrap_or_else(|| self.bond_energy()))
+    }
+
+    fn thermo_with(&self, bond_energy: f64) -> Thermo {
         let p = &self.particles;
         let parts: Vec<[f64; 8]> = (0..p.len().div_ceil(CHUNK))
             .into_par_iter()
@@ -779,7 +824,7 @@ impl Simulation {
             }
         }
         let l = &Ledger {
-            bond_energy: self.bond_energy(),
+            bond_energy,
             ..self.ledger
         };
         Thermo {
