@@ -436,14 +436,24 @@ impl<'a> BondStage<'a> {
                     first: owned.first,
                     rows: &mut rows,
                 };
-                self.slots::<L>(first, n, Some(out), &mut res, &mut lane_sums, &mut ends);
+                let acc = (&mut res, &mut lane_sums, &mut ends);
+                if self.sum_energy {
+                    self.slots::<L, true>(first, n, Some(out), acc);
+                } else {
+                    self.slots::<L, false>(first, n, Some(out), acc);
+                }
                 ends.finish(owned);
                 ROWS.set(rows);
             }
             Sums::Rows { first: p0, rows } => {
                 rows.fill(Row::default());
                 let mut ends = EndSums { first: p0, rows };
-                self.slots::<L>(first, n, None, &mut res, &mut lane_sums, &mut ends);
+                let acc = (&mut res, &mut lane_sums, &mut ends);
+                if self.sum_energy {
+                    self.slots::<L, true>(first, n, None, acc);
+                } else {
+                    self.slots::<L, false>(first, n, None, acc);
+                }
             }
         }
         res.contact_energy = lane_sums.energy.iter().sum();
@@ -453,16 +463,15 @@ impl<'a> BondStage<'a> {
     }
 
     /// The chunk's `n` slots, group by group; second-end shares into `out` where given, else
-    /// into `ends`.
+    /// into `ends`; with `ENERGY`, the intact bonds' energy into the sums too (a kernel of its
+    /// own: a test of [`Self::sum_energy`] in every group cost 2.3% more instructions).
     #[inline(always)]
-    fn slots<L: Lanes>(
+    fn slots<L: Lanes, const ENERGY: bool>(
         &self,
         first: usize,
         n: usize,
         mut out: Option<&mut [EndForce]>,
-        res: &mut ChunkResult,
-        sums: &mut LaneSums,
-        ends: &mut EndSums,
+        (res, sums, ends): (&mut ChunkResult, &mut LaneSums, &mut EndSums),
     ) {
         let b = self.bonds;
         let mut k = 0;
@@ -484,9 +493,9 @@ impl<'a> BondStage<'a> {
             let at_sum = k % LaneSums::WIDTH;
             let acc = (&mut *res, &mut *sums, &mut *ends);
             if valid == L::N {
-                self.group::<L, true>(first + k, valid, group, acc, at_sum);
+                self.group::<L, true, ENERGY>(first + k, valid, group, acc, at_sum);
             } else {
-                self.group::<L, false>(first + k, valid, group, acc, at_sum);
+                self.group::<L, false, ENERGY>(first + k, valid, group, acc, at_sum);
             }
             k += L::N;
         }
@@ -497,7 +506,7 @@ impl<'a> BondStage<'a> {
     /// with one vector load per quantity; a short one repeats its last slot in the lanes past
     /// `valid`, whose results are discarded.
     #[inline(always)]
-    fn group<L: Lanes, const FULL: bool>(
+    fn group<L: Lanes, const FULL: bool, const ENERGY: bool>(
         &self,
         base: usize,
         valid: usize,
@@ -623,7 +632,7 @@ impl<'a> BondStage<'a> {
         // The beam's share: `on` is 0 or 1, so multiplying by it keeps or zeroes a term
         // exactly, and a group with every beam on skips the products.
         let beam_share = |v: V3<L>| if all_on { v } else { v.scale(on) };
-        if self.sum_energy {
+        if ENERGY {
             // The energy of the bonds that stay intact (a select, not a product: a broken
             // slot's energy need not be finite).
             let stored = if all_on {
@@ -938,7 +947,11 @@ mod tests {
         for bonded_contacts in [true, false] {
             let mut params = Params::default();
             params.interaction.bonded_contacts = bonded_contacts;
-            let stage = BondStage::new(p, &sim.bonds, &c, &params, 1e-8);
+            // The kernel that sums the bond energy with contacts, the other one without.
+            let stage = BondStage {
+                sum_energy: bonded_contacts,
+                ..BondStage::new(p, &sim.bonds, &c, &params, 1e-8)
+            };
             // An odd length exercises the padded last group.
             let n = sim.bonds.len() - 3;
             let (fast, f_fast, t_fast, rf) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
@@ -960,8 +973,11 @@ mod tests {
                 assert_eq!(ra.released.to_bits(), rp.released.to_bits());
                 assert_eq!(ra.contact_energy.to_bits(), rp.contact_energy.to_bits());
                 assert_eq!(ra.dissipation.to_bits(), rp.dissipation.to_bits());
+                assert_eq!(ra.bond_energy.to_bits(), rp.bond_energy.to_bits());
                 assert_eq!(ra.contacts, rp.contacts);
             }
+            assert_eq!(rf.bond_energy.to_bits(), rp.bond_energy.to_bits());
+            assert_eq!(rf.bond_energy > 0.0, bonded_contacts);
             assert_eq!(rf.broke, rp.broke);
             assert_eq!(rf.released.to_bits(), rp.released.to_bits());
             assert_eq!(rf.contact_energy.to_bits(), rp.contact_energy.to_bits());
@@ -977,6 +993,7 @@ mod tests {
             let b = &sim.bonds;
             let mut want_first = vec![(DVec3::ZERO, DVec3::ZERO, 0.0, 0.0); np];
             let (mut want_contacts, mut want_energy, mut energy_scale) = (0, 0.0, 0.0);
+            let mut want_stored = 0.0;
             let close = |a: DVec3, b: DVec3, scale: f64| (a - b).length() <= 1e-12 * scale + 1e-30;
             for (k, got) in fast.iter().enumerate() {
                 let (i, j) = (b.i[k] as usize, b.j[k] as usize);
@@ -987,6 +1004,7 @@ mod tests {
                 if !b.broken[k] && !broke_now {
                     want.force_j = beam.force_j;
                     want.torque = [beam.torque_i, beam.torque_j];
+                    want_stored += beam.energy;
                 }
                 let body = |a: usize| crate::dem::hertz::Body {
                     x: p.x[a],
@@ -1024,6 +1042,14 @@ mod tests {
                 w.3 += want.torque[0].length();
             }
             assert_eq!(rf.contacts, want_contacts);
+            // The intact bonds' energy: positive terms, so relative to the sum.
+            if bonded_contacts {
+                assert!(
+                    (rf.bond_energy - want_stored).abs() <= 1e-12 * want_stored,
+                    "bond energy {} vs {want_stored}",
+                    rf.bond_energy
+                );
+            }
             assert!(
                 (rf.contact_energy - want_energy).abs() <= 1e-12 * energy_scale,
                 "contact energy {} vs {want_energy}",
