@@ -43,6 +43,14 @@ use crate::{Error, Result};
 /// polling workers of [`super::workers`], which keep an idle worker awake through a run.)
 const CHUNK: usize = 512;
 
+/// Most [`CHUNK`]s one rayon task of a particle or contact stage takes. Rayon splits a stage
+/// only as far as the thread count asks, and again where a part is stolen, so a part that is
+/// never stolen runs as one task; the thread done first then waits on it. With tasks of at
+/// most 8 chunks (about 40 us), the threads were busy 0.96-0.97 of the first half's and the
+/// gather's wall time on the paper-size sample, against 0.92-0.95 (BENCHMARKS.md, fourteenth
+/// session of issue 6). Which thread runs a task changes no result.
+const TASK_CHUNKS: usize = 8;
+
 /// How many particles ahead the gather prefetches its bond and contact slots
 /// ([`Incidence::prefetch`]). 4, 8 and 16 measured in the third session, 8 the fastest by a
 /// little; in the eighth (quieter host, `shatter bench`, 12.7 mm, one thread, both builds at
@@ -177,7 +185,7 @@ pub struct Simulation {
     new_breaks: Vec<(u32, BreakMode)>,
     /// The next step's bond stage sums the energy of the bonds intact after it.
     energy_wanted: bool,
-    /// That sum, from the last step when it was wanted there.
+    /// That sum from the last step, if that step wanted it.
     staged_energy: Option<f64>,
 }
 
@@ -432,6 +440,7 @@ impl Simulation {
                 .zip(p.q.par_chunks_mut(CHUNK))
                 .zip(p.v.par_chunks_mut(CHUNK).zip(p.w.par_chunks_mut(CHUNK)))
                 .enumerate()
+                .with_max_len(TASK_CHUNKS)
                 .map(|(c, ((x, q), (v, w)))| stage.run_chunk(c * CHUNK, (x, q, v, w)))
                 .collect();
         parts.into_iter().fold(Drift::default(), Drift::merge)
@@ -654,6 +663,7 @@ impl Simulation {
             .contact_buffer
             .par_chunks_mut(CHUNK)
             .enumerate()
+            .with_max_len(TASK_CHUNKS)
             .map(|(c, out)| stage.run_chunk(c * CHUNK, out))
             .collect();
         parts.into_iter().fold((0.0, 0.0, 0), |a, b| {
@@ -676,6 +686,7 @@ impl Simulation {
                 .zip(p.w.par_chunks_mut(CHUNK))
                 .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
                 .enumerate()
+                .with_max_len(TASK_CHUNKS)
                 .map(|(c, ((v, w), (f, t)))| {
                     let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
                     let mut cover = bond_rows.cursor(c * CHUNK);
