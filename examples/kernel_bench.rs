@@ -1,13 +1,15 @@
 //! Times the bond kernel alone (stage 3 of the step) on a fixed, deformed state.
 //!
-//! `cargo run --release --example kernel_bench -- RADIUS_MM [REPS] [nocontact]`: builds the
-//! hcp sphere, perturbs positions, velocities, spins and orientations (about half the bonds
-//! compressed, so the bonded pairs' contacts are exercised as in an impact), and evaluates
-//! every bond slot REPS times on one thread, in the chunks and layout the simulation plans
-//! ([`BondLayout`]; the hcp sphere gets the rows layout). Prints the minimum and median ns per
-//! bond: the minimum is the figure least disturbed by other load on the machine, so compare
-//! builds by it. With `nocontact`, intact bonded pairs skip their contact
-//! (`bonded_contacts = false`), which shows what the contact part of the kernel costs.
+//! `cargo run --release --example kernel_bench -- RADIUS_MM [REPS] [nocontact] [energy]`:
+//! builds the hcp sphere, perturbs positions, velocities, spins and orientations (about half
+//! the bonds compressed, so the bonded pairs' contacts are exercised as in an impact), and
+//! evaluates every bond slot REPS times on one thread, in the chunks and layout the simulation
+//! plans ([`BondLayout`]; the hcp sphere gets the rows layout). Prints the minimum and median
+//! ns per bond: the minimum is the figure least disturbed by other load on the machine, so
+//! compare builds by it. With `nocontact`, intact bonded pairs skip their contact
+//! (`bonded_contacts = false`), which shows what the contact part of the kernel costs. With
+//! `energy`, it times the kernel that also sums the intact bonds' energy (the one a step
+//! before a thermo row runs, [`BondStage::sum_energy`]).
 
 use std::time::Instant;
 
@@ -25,14 +27,18 @@ fn main() {
     let r: f64 = args.get(1).map_or(8.6, |s| s.parse().unwrap());
     let reps: usize = args.get(2).map_or(40, |s| s.parse().unwrap());
     let mut params = Params::default();
-    if args.get(3).is_some_and(|a| a == "nocontact") {
+    let flag = |f: &str| args.iter().skip(3).any(|a| a == f);
+    if flag("nocontact") {
         params.interaction.bonded_contacts = false;
     }
     let s = hcp_sphere(r * 1e-3, params.elements.diameter_m, DQuat::IDENTITY).unwrap();
     let mut sim = Simulation::new(&s, &params, 1).unwrap();
     sim.particles.perturb(1e-6, 1e-3);
     let (contact, _) = sim.contact_coefficients();
-    let stage = BondStage::new(&sim.particles, &sim.bonds, contact, &params, 1e-8);
+    let stage = BondStage {
+        sum_energy: flag("energy"),
+        ..BondStage::new(&sim.particles, &sim.bonds, contact, &params, 1e-8)
+    };
     let n = sim.bonds.len();
 
     let np = sim.particles.len();

@@ -201,7 +201,7 @@ pub struct BondStage<'a> {
     /// Time step (0 when priming the forces): weights the half-step release of broken bonds.
     pub dt: f64,
     /// Also sum the energy of the bonds intact after the stage ([`ChunkResult::bond_energy`];
-    /// off by default: it costs the kernel about 2.5% more instructions).
+    /// off by default: that kernel issues 2.3% more instructions, `kernel_bench 2.5 50 energy`).
     pub sum_energy: bool,
 }
 

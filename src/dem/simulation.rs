@@ -791,7 +791,7 @@ impl Simulation {
     }
 
     /// Asks the next step's bond stage to sum the energy of the bonds intact after it, for
-    /// [`Self::thermo_after_step`] (costs that step's kernel about 2.5% more instructions).
+    /// [`Self::thermo_after_step`] (that step's kernel issues 2.3% more instructions).
     pub fn want_bond_energy(&mut self) {
         self.energy_wanted = true;
     }
