@@ -245,13 +245,24 @@ impl CellGrid {
     /// run of three is one run of points. The work goes over the occupied cells in order, and
     /// each row's run is found by a cursor that only moves forward, so no cell is looked up
     /// and an empty box costs nothing, dense or sparse. The distance tests run over contiguous
-    /// runs of the cell-ordered coordinates. Pairs farther apart than the cell side are
+    /// runs of the cell-ordered coordinates, four at a time in AVX2 vectors ([`NearScan`]). Pairs farther apart than the cell side are
     /// dropped before `accept` sees them. The result is sorted by a counting sort on i and a
     /// short insertion sort on j per i, so it does not depend on the thread count.
     pub fn pairs(
         &self,
         points: &[DVec3],
         accept: impl Fn(usize, usize, f64) -> bool + Sync,
+    ) -> Vec<(u32, u32)> {
+        self.pairs_with(points, accept, true)
+    }
+
+    /// [`Self::pairs`], with the distance tests in AVX2 vectors where `simd` and the CPU has
+    /// AVX2, else one candidate at a time (the same tests, so the same pairs).
+    fn pairs_with(
+        &self,
+        points: &[DVec3],
+        accept: impl Fn(usize, usize, f64) -> bool + Sync,
+        simd: bool,
     ) -> Vec<(u32, u32)> {
         /// Occupied cells per parallel work unit (at least this many points; cells are never
         /// split).
@@ -264,6 +275,7 @@ impl CellGrid {
             .par_iter()
             .map(|&p| points[p as usize])
             .collect();
+        let scan = NearScan::new(&sorted, self.cell * self.cell, simd);
         let occ = &self.occupied;
         // Work units of whole cells, about CHUNK points each.
         let mut units = vec![0usize];
@@ -278,7 +290,6 @@ impl CellGrid {
         if *units.last().unwrap() != occ.len() {
             units.push(occ.len());
         }
-        let cut2 = self.cell * self.cell;
         let row_key = |k: (i64, i64, i64), (dx, dy): (i64, i64), dz: i64| {
             (
                 k.0.saturating_add(dx),
@@ -290,7 +301,7 @@ impl CellGrid {
             .par_windows(2)
             .map(|u| {
                 let mut out = Vec::new();
-                let mut near: Vec<(u32, u32)> = Vec::new();
+                let mut near: Vec<[u32; 2]> = Vec::new();
                 let mut others: Vec<std::ops::Range<usize>> = Vec::with_capacity(ROWS.len());
                 // Per row, the first occupied cell at or after the current cell's z - 1 in
                 // that row, and the first one past its z + 1. Cells come in increasing order,
@@ -323,28 +334,8 @@ impl CellGrid {
                     } else {
                         own.end
                     };
-                    // Branch-free tests: every candidate is written, and the count advances
-                    // only for those within the cut (about half of them, so a branch would
-                    // mispredict often).
-                    let bound = own.len()
-                        * (tail_end - own.start + others.iter().map(|r| r.len()).sum::<usize>());
-                    near.clear();
-                    near.resize(bound, (0, 0));
-                    let mut count = 0;
-                    for e in own {
-                        let pe = sorted[e];
-                        for (f, pf) in sorted[e + 1..tail_end].iter().enumerate() {
-                            near[count] = (e as u32, (e + 1 + f) as u32);
-                            count += usize::from((*pf - pe).length_squared() < cut2);
-                        }
-                        for r in &others {
-                            for (f, pf) in sorted[r.clone()].iter().enumerate() {
-                                near[count] = (e as u32, (r.start + f) as u32);
-                                count += usize::from((*pf - pe).length_squared() < cut2);
-                            }
-                        }
-                    }
-                    for &(e, f) in &near[..count] {
+                    scan.cell(own, tail_end, &others, &mut near);
+                    for &[e, f] in &near {
                         let (a, b) = (
                             self.entries[e as usize] as usize,
                             self.entries[f as usize] as usize,
@@ -362,6 +353,188 @@ impl CellGrid {
         sort_pairs(chunks, points.len())
     }
 }
+
+/// The distance tests of [`CellGrid::pairs`] for one cell at a time, over the points in cell
+/// order: a candidate f is near a point e when |x_f - x_e|^2 < `cut2`, computed as
+/// (dx^2 + dy^2) + dz^2 on both paths, so both find the same pairs, in the same order.
+struct NearScan<'a> {
+    sorted: &'a [DVec3],
+    /// The coordinates of `sorted` by axis, followed by [`NearScan::LANES`] - 1 points at
+    /// infinity (never near), so that a vector of four may start at any point; empty on the
+    /// one-at-a-time path.
+    axes: [Vec<f64>; 3],
+    cut2: f64,
+}
+
+impl<'a> NearScan<'a> {
+    /// Candidates per vector test.
+    const LANES: usize = 4;
+
+    fn new(sorted: &'a [DVec3], cut2: f64, simd: bool) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        let simd = simd
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("popcnt");
+        #[cfg(not(target_arch = "x86_64"))]
+        let simd = {
+            let _ = simd;
+            false
+        };
+        let axis = |c: usize| -> Vec<f64> {
+            if !simd {
+                return Vec::new();
+            }
+            let mut v: Vec<f64> = sorted.par_iter().map(|p| p[c]).collect();
+            v.extend([f64::INFINITY; Self::LANES - 1]);
+            v
+        };
+        Self {
+            sorted,
+            axes: [axis(0), axis(1), axis(2)],
+            cut2,
+        }
+    }
+
+    /// Sets `near` to the pairs [e, f] (positions in cell order) of every point e of the cell
+    /// `own` with its near candidates: first the cell's later points up to `tail_end`, then the
+    /// points of each run of `others`, each in ascending order.
+    fn cell(
+        &self,
+        own: std::ops::Range<usize>,
+        tail_end: usize,
+        others: &[std::ops::Range<usize>],
+        near: &mut Vec<[u32; 2]>,
+    ) {
+        let candidates = tail_end - own.start + others.iter().map(|r| r.len()).sum::<usize>();
+        // Room for every candidate, and for a last vector's four stores past the count.
+        near.clear();
+        near.resize(own.len() * candidates + Self::LANES, [0, 0]);
+        #[cfg(target_arch = "x86_64")]
+        let count = if self.axes[0].is_empty() {
+            self.cell_one_by_one(own, tail_end, others, near)
+        } else {
+            // SAFETY: `axes` is filled only when the CPU has AVX2 and POPCNT (`new`).
+            unsafe { self.cell_avx2(own, tail_end, others, near) }
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let count = self.cell_one_by_one(own, tail_end, others, near);
+        near.truncate(count);
+    }
+
+    /// [`Self::cell`] one candidate at a time, branch-free: every candidate is written, and
+    /// the count advances only for those within the cut (about half of them, so a branch
+    /// would mispredict often).
+    fn cell_one_by_one(
+        &self,
+        own: std::ops::Range<usize>,
+        tail_end: usize,
+        others: &[std::ops::Range<usize>],
+        near: &mut [[u32; 2]],
+    ) -> usize {
+        let (sorted, cut2) = (self.sorted, self.cut2);
+        let mut count = 0;
+        for e in own {
+            let pe = sorted[e];
+            for r in std::iter::once(e + 1..tail_end).chain(others.iter().cloned()) {
+                for (f, pf) in sorted[r.clone()].iter().enumerate() {
+                    near[count] = [e as u32, (r.start + f) as u32];
+                    count += usize::from((*pf - pe).length_squared() < cut2);
+                }
+            }
+        }
+        count
+    }
+
+    /// [`Self::cell`] four candidates at a time: one vector compare, and the near ones' pairs
+    /// moved to the front of one 32-byte store by a permutation looked up from the compare's
+    /// mask ([`COMPRESS`]); the count advances by the mask's population.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and POPCNT, and `axes` be filled (`new` with `simd`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,popcnt")]
+    unsafe fn cell_avx2(
+        &self,
+        own: std::ops::Range<usize>,
+        tail_end: usize,
+        others: &[std::ops::Range<usize>],
+        near: &mut [[u32; 2]],
+    ) -> usize {
+        use std::arch::x86_64::*;
+        let [xs, ys, zs] = &self.axes;
+        let padded = self.sorted.len() + Self::LANES - 1;
+        assert!(xs.len() == padded && ys.len() == padded && zs.len() == padded);
+        assert!(padded < i32::MAX as usize);
+        let cut2 = _mm256_set1_pd(self.cut2);
+        // The second 32-bit word of each pair: f, f + 1, f + 2, f + 3.
+        let step = _mm256_setr_epi32(0, 0, 0, 1, 0, 2, 0, 3);
+        let out = near.as_mut_ptr().cast::<i32>();
+        let mut count = 0;
+        for e in own {
+            let (px, py, pz) = (
+                _mm256_set1_pd(xs[e]),
+                _mm256_set1_pd(ys[e]),
+                _mm256_set1_pd(zs[e]),
+            );
+            let first = _mm256_set1_epi32(e as i32);
+            for r in std::iter::once(e + 1..tail_end).chain(others.iter().cloned()) {
+                // Every run lies within the points, so r.end <= sorted.len().
+                assert!(r.end < padded);
+                let mut f = r.start;
+                while f < r.end {
+                    // SAFETY: f < r.end, so f + 3 < padded, the axes' length; the store
+                    // writes entries count..count + 4 of `near`, which holds the candidates
+                    // plus four, and count is at most the candidates scanned before this
+                    // vector.
+                    unsafe {
+                        let d = |axis: &[f64], p: __m256d| {
+                            let d = _mm256_sub_pd(_mm256_loadu_pd(axis.as_ptr().add(f)), p);
+                            _mm256_mul_pd(d, d)
+                        };
+                        let d2 = _mm256_add_pd(_mm256_add_pd(d(xs, px), d(ys, py)), d(zs, pz));
+                        let lt = _mm256_cmp_pd::<_CMP_LT_OQ>(d2, cut2);
+                        let mut mask = _mm256_movemask_pd(lt) as usize;
+                        let left = r.end - f;
+                        if left < Self::LANES {
+                            mask &= (1 << left) - 1;
+                        }
+                        let pairs = _mm256_blend_epi32::<0b1010_1010>(
+                            first,
+                            _mm256_add_epi32(_mm256_set1_epi32(f as i32), step),
+                        );
+                        let order = _mm256_loadu_si256(COMPRESS[mask].as_ptr().cast());
+                        let moved = _mm256_permutevar8x32_epi32(pairs, order);
+                        _mm256_storeu_si256(out.add(2 * count).cast(), moved);
+                        count += mask.count_ones() as usize;
+                    }
+                    f += Self::LANES;
+                }
+            }
+        }
+        count
+    }
+}
+
+/// For each 4-bit mask of near candidates, the 32-bit words of four pairs [e, f] in the order
+/// that puts the pairs of its set bits first, lowest bit first.
+#[cfg(target_arch = "x86_64")]
+static COMPRESS: [[i32; 8]; 16] = {
+    let mut table = [[0i32; 8]; 16];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut k, mut lane) = (0, 0i32);
+        while lane < 4 {
+            if mask >> lane & 1 == 1 {
+                table[mask][2 * k] = 2 * lane;
+                table[mask][2 * k + 1] = 2 * lane + 1;
+                k += 1;
+            }
+            lane += 1;
+        }
+        mask += 1;
+    }
+    table
+};
 
 /// What [`CellGrid::neighbourhood`] found around one point.
 #[derive(Debug, Clone)]
@@ -1178,6 +1351,9 @@ mod tests {
         let cut = 0.7;
         let grid = CellGrid::new(&pts, cut);
         let got = grid.pairs(&pts, |_, _, d| d < cut);
+        // The vector distance tests (where the CPU has AVX2) and the one-at-a-time ones find
+        // the same pairs in the same order.
+        assert_eq!(grid.pairs_with(&pts, |_, _, d| d < cut, false), got);
         // A far outlier makes the bounding box huge: the sparse layout must agree, with its
         // keys packed (1.4e4 cells across) or, past 2^21 cells (1.4e7), compared as tuples.
         assert!(matches!(grid.cells, Cells::Dense(_)));
