@@ -245,9 +245,10 @@ impl CellGrid {
     /// run of three is one run of points. The work goes over the occupied cells in order, and
     /// each row's run is found by a cursor that only moves forward, so no cell is looked up
     /// and an empty box costs nothing, dense or sparse. The distance tests run over contiguous
-    /// runs of the cell-ordered coordinates, four at a time in AVX2 vectors ([`NearScan`]). Pairs farther apart than the cell side are
-    /// dropped before `accept` sees them. The result is sorted by a counting sort on i and a
-    /// short insertion sort on j per i, so it does not depend on the thread count.
+    /// runs of the cell-ordered coordinates, four at a time in AVX2 vectors ([`NearScan`]).
+    /// Pairs farther apart than the cell side are dropped before `accept` sees them. The result
+    /// is sorted by a counting sort on i and a short insertion sort on j per i, so it does not
+    /// depend on the thread count.
     pub fn pairs(
         &self,
         points: &[DVec3],
