@@ -335,7 +335,12 @@ impl CellGrid {
                     } else {
                         own.end
                     };
-                    scan.cell(own, tail_end, &others, &mut near);
+                    let runs = CellRuns {
+                        own,
+                        tail_end,
+                        others: &others,
+                    };
+                    scan.cell(&runs, &mut near);
                     for &[e, f] in &near {
                         let (a, b) = (
                             self.entries[e as usize] as usize,
@@ -352,6 +357,27 @@ impl CellGrid {
             })
             .collect();
         sort_pairs(chunks, points.len())
+    }
+}
+
+/// The candidates of one cell's points in [`CellGrid::pairs`]: point e of `own` meets the
+/// cell's later points up to `tail_end`, then the points of each run of `others`.
+struct CellRuns<'r> {
+    own: std::ops::Range<usize>,
+    tail_end: usize,
+    others: &'r [std::ops::Range<usize>],
+}
+
+impl CellRuns<'_> {
+    /// Point e's runs of candidates, in order.
+    fn of(&self, e: usize) -> impl Iterator<Item = std::ops::Range<usize>> + '_ {
+        std::iter::once(e + 1..self.tail_end).chain(self.others.iter().cloned())
+    }
+
+    /// A bound on the candidates of all the cell's points.
+    fn candidates(&self) -> usize {
+        let per_point = self.tail_end - self.own.start;
+        self.own.len() * (per_point + self.others.iter().map(|r| r.len()).sum::<usize>())
     }
 }
 
@@ -397,46 +423,32 @@ impl<'a> NearScan<'a> {
     }
 
     /// Sets `near` to the pairs [e, f] (positions in cell order) of every point e of the cell
-    /// `own` with its near candidates: first the cell's later points up to `tail_end`, then the
-    /// points of each run of `others`, each in ascending order.
-    fn cell(
-        &self,
-        own: std::ops::Range<usize>,
-        tail_end: usize,
-        others: &[std::ops::Range<usize>],
-        near: &mut Vec<[u32; 2]>,
-    ) {
-        let candidates = tail_end - own.start + others.iter().map(|r| r.len()).sum::<usize>();
+    /// with its near candidates, in the order of [`CellRuns::of`], each run ascending.
+    fn cell(&self, runs: &CellRuns, near: &mut Vec<[u32; 2]>) {
         // Room for every candidate, and for a last vector's four stores past the count.
         near.clear();
-        near.resize(own.len() * candidates + Self::LANES, [0, 0]);
+        near.resize(runs.candidates() + Self::LANES, [0, 0]);
         #[cfg(target_arch = "x86_64")]
         let count = if self.axes[0].is_empty() {
-            self.cell_one_by_one(own, tail_end, others, near)
+            self.cell_one_by_one(runs, near)
         } else {
             // SAFETY: `axes` is filled only when the CPU has AVX2 and POPCNT (`new`).
-            unsafe { self.cell_avx2(own, tail_end, others, near) }
+            unsafe { self.cell_avx2(runs, near) }
         };
         #[cfg(not(target_arch = "x86_64"))]
-        let count = self.cell_one_by_one(own, tail_end, others, near);
+        let count = self.cell_one_by_one(runs, near);
         near.truncate(count);
     }
 
     /// [`Self::cell`] one candidate at a time, branch-free: every candidate is written, and
     /// the count advances only for those within the cut (about half of them, so a branch
     /// would mispredict often).
-    fn cell_one_by_one(
-        &self,
-        own: std::ops::Range<usize>,
-        tail_end: usize,
-        others: &[std::ops::Range<usize>],
-        near: &mut [[u32; 2]],
-    ) -> usize {
+    fn cell_one_by_one(&self, runs: &CellRuns, near: &mut [[u32; 2]]) -> usize {
         let (sorted, cut2) = (self.sorted, self.cut2);
         let mut count = 0;
-        for e in own {
+        for e in runs.own.clone() {
             let pe = sorted[e];
-            for r in std::iter::once(e + 1..tail_end).chain(others.iter().cloned()) {
+            for r in runs.of(e) {
                 for (f, pf) in sorted[r.clone()].iter().enumerate() {
                     near[count] = [e as u32, (r.start + f) as u32];
                     count += usize::from((*pf - pe).length_squared() < cut2);
@@ -454,13 +466,7 @@ impl<'a> NearScan<'a> {
     /// The CPU must have AVX2 and POPCNT, and `axes` be filled (`new` with `simd`).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,popcnt")]
-    unsafe fn cell_avx2(
-        &self,
-        own: std::ops::Range<usize>,
-        tail_end: usize,
-        others: &[std::ops::Range<usize>],
-        near: &mut [[u32; 2]],
-    ) -> usize {
+    unsafe fn cell_avx2(&self, runs: &CellRuns, near: &mut [[u32; 2]]) -> usize {
         use std::arch::x86_64::*;
         let [xs, ys, zs] = &self.axes;
         let padded = self.sorted.len() + Self::LANES - 1;
@@ -471,14 +477,14 @@ impl<'a> NearScan<'a> {
         let step = _mm256_setr_epi32(0, 0, 0, 1, 0, 2, 0, 3);
         let out = near.as_mut_ptr().cast::<i32>();
         let mut count = 0;
-        for e in own {
+        for e in runs.own.clone() {
             let (px, py, pz) = (
                 _mm256_set1_pd(xs[e]),
                 _mm256_set1_pd(ys[e]),
                 _mm256_set1_pd(zs[e]),
             );
             let first = _mm256_set1_epi32(e as i32);
-            for r in std::iter::once(e + 1..tail_end).chain(others.iter().cloned()) {
+            for r in runs.of(e) {
                 // Every run lies within the points, so r.end <= sorted.len().
                 assert!(r.end < padded);
                 let mut f = r.start;
