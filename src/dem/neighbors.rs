@@ -485,14 +485,14 @@ impl<'a> NearScan<'a> {
             );
             let first = _mm256_set1_epi32(e as i32);
             for r in runs.of(e) {
-                // Every run lies within the points, so r.end <= sorted.len().
-                assert!(r.end < padded);
+                // Every run lies within the points; the loads below rely on it.
+                assert!(r.end <= self.sorted.len());
                 let mut f = r.start;
                 while f < r.end {
-                    // SAFETY: f < r.end, so f + 3 < padded, the axes' length; the store
-                    // writes entries count..count + 4 of `near`, which holds the candidates
-                    // plus four, and count is at most the candidates scanned before this
-                    // vector.
+                    // SAFETY: f < r.end <= sorted.len(), so f + 3 < padded, the axes'
+                    // length (both asserted above); the store writes entries count..count + 4
+                    // of `near`, which holds the candidates plus four, and count is at most
+                    // the candidates scanned before this vector.
                     unsafe {
                         let d = |axis: &[f64], p: __m256d| {
                             let d = _mm256_sub_pd(_mm256_loadu_pd(axis.as_ptr().add(f)), p);
