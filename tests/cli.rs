@@ -778,3 +778,47 @@ fn zero_threads() {
         assert!(!out.exists(), "{args:?} wrote output");
     }
 }
+
+#[test]
+fn bench_takes_a_params_file_and_writes_the_resolved_set_beside_its_csv() {
+    // The file's values reach the timed runs (the peer harness times shatter without the
+    // bonded pairs' contacts this way); `--dt` overrides the file's time step; the other keys
+    // keep Table I's defaults.
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("nobc.toml");
+    std::fs::write(
+        &p,
+        "[interaction]\nbonded_contacts = false\nfriction = 0.5\n[run]\ntime_step_s = 5e-9\n",
+    )
+    .unwrap();
+    let csv = tmp.path().join("bench.csv");
+    let args = [
+        "bench",
+        "--radius-mm",
+        "1.5",
+        "--steps",
+        "5",
+        "--threads",
+        "1",
+        "--params",
+        path_str(&p),
+        "--dt",
+        "2e-8",
+        "--csv",
+        path_str(&csv),
+    ];
+    ok(&args);
+    let (_, rows) = read_csv(&csv);
+    assert_eq!(rows.len(), 1, "one case at one thread count");
+    let written = shatter::params::Params::load(&tmp.path().join("bench.params.toml")).unwrap();
+    let mut expected = shatter::params::Params::default();
+    expected.interaction.bonded_contacts = false;
+    expected.interaction.friction = 0.5;
+    expected.run.time_step_s = 2e-8;
+    assert_eq!(written, expected);
+
+    let err = fail(&["bench", "--params", path_str(&tmp.path().join("none.toml"))]);
+    assert!(err.contains("none.toml"), "{err}");
+    let err = fail(&["bench", "--radius-mm", "1.5", "--dt", "0"]);
+    assert!(err.contains("run.time_step_s"), "{err}");
+}

@@ -6,6 +6,12 @@ bond_style bpm/rotational with stiffnesses of the same order as shatter's beams,
 granular Hertz (hertz/material) with viscous tangential friction, a granular wall at z = 0,
 fix nve/bpm/sphere, every particle at -V m/s along z, time step DT, STEPS steps.
 
+Bonded pairs: by default, LAMMPS's usual BPM set-up (`special_bonds lj 0 1 1`), in which a
+bonded pair exerts no pair force, as shatter with `interaction.bonded_contacts = false`. With
+--bonded-contacts, the pair style is overlaid on the bonds (`bond_style bpm/rotational
+overlay/pair yes`, `special_bonds lj/coul 1 1 1`), so overlapping bonded pairs also touch, as
+in shatter's default model (MODEL.md section 2).
+
 The sample is placed exactly as `shatter` places it (centred on the z axis, its lowest surface
 1e-3 radius above the plate), so both codes start the same impact. SI units throughout.
 Used by bench/peer/run.sh; a benchmark, not part of the test suite.
@@ -23,6 +29,8 @@ def main():
     ap.add_argument("--velocity", type=float, default=80.0)
     ap.add_argument("--dt", type=float, default=2e-8)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--bonded-contacts", action="store_true",
+                    help="bonded pairs also interact through the granular pair style")
     a = ap.parse_args()
 
     with open(f"{a.sample}/particles.csv") as f:
@@ -85,6 +93,12 @@ def main():
     # (`damping velocity`: F = -g v_n) and viscous friction (x_gamma_t = 1: gamma_t = g)
     g_rot = g * (0.5 * d) ** 2  # the same damping at the lever arm r: N m s / rad
     skin = 0.25 * d  # shatter's default Verlet skin
+    if a.bonded_contacts:
+        special = "lj/coul 1.0 1.0 1.0"
+        overlay = " overlay/pair yes"
+    else:
+        special = "lj 0.0 1.0 1.0 coul 1.0 1.0 1.0"
+        overlay = ""
     with open(a.input, "w") as f:
         f.write(f"""# LAMMPS BPM peer of `shatter bench --sample` (bench/peer/run.sh writes this file)
 units           si
@@ -97,11 +111,11 @@ comm_modify     vel yes
 # The box is tallest in z (room above the sample), so LAMMPS's default grid for 2 ranks would
 # cut it in z above the sphere and leave one rank with every atom: cut in x and y only.
 processors      * * 1
-special_bonds   lj 0.0 1.0 1.0 coul 1.0 1.0 1.0
+special_bonds   {special}
 read_data       {a.data}
 pair_style      granular
 pair_coeff      * * hertz/material 3e9 {g} 0.2 tangential linear_nohistory 1.0 1.0 damping velocity
-bond_style      bpm/rotational
+bond_style      bpm/rotational{overlay}
 bond_coeff      1 {k_r:.9g} {k_s:.9g} {k_t:.9g} {k_b:.9g} {f_rc:.9g} {f_sc:.9g} {tau_tc:.9g} {tau_bc:.9g} {g} {g} {g_rot:.9g} {g_rot:.9g}
 fix             1 all nve/bpm/sphere
 fix             3 all wall/gran granular hertz/material 1e12 {g} 0.2 tangential linear_nohistory 1.0 1.0 damping velocity zplane 0.0 NULL
@@ -115,7 +129,8 @@ thermo_style    custom step atoms c_sb ke cpu
 thermo_modify   lost ignore lost/bond ignore
 run             {a.steps}
 """)
-    print(f"lammps case: {n} atoms, {len(bonds)} bonds -> {a.data}, {a.input}")
+    print(f"lammps case: {n} atoms, {len(bonds)} bonds, bonded contacts {a.bonded_contacts} -> "
+          f"{a.data}, {a.input}")
 
 
 if __name__ == "__main__":

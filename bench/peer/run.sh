@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Side-by-side benchmark: shatter vs LAMMPS BPM (bond_style bpm/rotational, pair_style granular
-# Hertz, fix wall/gran, fix nve/bpm/sphere) on the same hcp spheres, 1 and 2 cores.
+# Hertz, fix wall/gran, fix nve/bpm/sphere) on the same hcp spheres, 1 and 2 cores, with the
+# same interactions in both codes: bonded pairs in contact or not (bench/peer/README.md).
 # A benchmark, not part of the test suite. See BENCHMARKS.md ("Peer comparison").
 #
 # usage: bench/peer/run.sh [RADII_MM [STEPS [ROUNDS]]]

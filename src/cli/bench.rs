@@ -8,8 +8,11 @@
 //! `--repeat` alternates the thread counts round by round, so the ratios between them are
 //! measured on the same machine at the same time.
 //!
-//! `--csv` writes one row per measurement; `--plot PREFIX` draws the scaling figure
-//! (PREFIX.png and PREFIX.svg: ns per bond-step and ms per step against particles).
+//! `--params` takes a parameter file as `shatter impact` does (the peer harness times
+//! shatter with `interaction.bonded_contacts = false` that way, beside LAMMPS's usual set-up).
+//! `--csv` writes one row per measurement, and the resolved parameters beside it;
+//! `--plot PREFIX` draws the scaling figure (PREFIX.png and PREFIX.svg: ns per bond-step and
+//! ms per step against particles).
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -22,10 +25,13 @@ use glam::DQuat;
 use shatter::dem::StageTimes;
 use shatter::dem::workers::with_workers_awake;
 use shatter::impact::{Impact, ImpactSpeed};
+use shatter::output::write_params_to;
 use shatter::params::Params;
 use shatter::sample::Sample;
 use shatter::sample::crystalline::hcp_sphere;
 use shatter::sample::io::read_sample;
+
+use super::sample::load_params;
 
 #[derive(Args)]
 pub struct BenchArgs {
@@ -48,9 +54,14 @@ pub struct BenchArgs {
     /// Impact velocity, m/s.
     #[arg(long, default_value_t = 80.0)]
     velocity_m_s: f64,
-    /// Time step, s.
-    #[arg(long, alias = "dt", default_value_t = 1e-8)]
-    time_step_s: f64,
+    /// Parameter file (TOML) for the timed runs, as `shatter impact --params` takes it;
+    /// Table I's defaults without one. `elements.diameter_m` also sets the generated spheres'
+    /// lattice spacing.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    /// Time step, s (overrides `run.time_step_s`; default 1e-8, Table I's).
+    #[arg(long, alias = "dt")]
+    time_step_s: Option<f64>,
     /// Time the steps from t = 0 (the sample starts 1e-3 radius above the plate) instead of
     /// from the first contact.
     #[arg(long)]
@@ -59,7 +70,8 @@ pub struct BenchArgs {
     /// alternate the thread counts in time.
     #[arg(long, default_value_t = 1)]
     repeat: usize,
-    /// Write every measurement as a CSV row to this file.
+    /// Write every measurement as a CSV row to this file, and the resolved parameters to
+    /// the same name with the extension `params.toml`.
     #[arg(long)]
     csv: Option<PathBuf>,
     /// Draw the scaling figure to PREFIX.png and PREFIX.svg.
@@ -83,8 +95,11 @@ struct Row {
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.steps > 0, "--steps must be at least 1");
     anyhow::ensure!(a.repeat > 0, "--repeat must be at least 1");
-    let mut params = Params::default();
-    params.run.time_step_s = a.time_step_s;
+    let mut params = load_params(&a.params)?;
+    if let Some(dt) = a.time_step_s {
+        params.run.time_step_s = dt;
+        params.validate().context("--time-step-s")?;
+    }
     let mut cases: Vec<(String, Sample)> = Vec::new();
     if a.sample.is_empty() {
         for &r in &a.radius_mm {
@@ -132,6 +147,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     }
     if let Some(path) = &a.csv {
         write_csv(path, &rows)?;
+        write_params_to(&path.with_extension("params.toml"), &params)?;
     }
     if let Some(prefix) = &a.plot {
         plot_scaling(prefix, &rows)?;

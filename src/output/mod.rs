@@ -7,6 +7,7 @@ pub mod run_files;
 pub mod vtk;
 
 pub use run_files::{
-    Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_summary,
+    Summary, ThermoWriter, write_breaks, write_fragments, write_params, write_params_to,
+    write_summary,
 };
 pub use vtk::VtkSeries;

@@ -99,12 +99,16 @@ pub fn write_summary(dir: &Path, s: &Summary) -> Result<()> {
 
 /// Writes the resolved parameters as `params.toml` into `dir`.
 pub fn write_params(dir: &Path, p: &Params) -> Result<()> {
-    let path = dir.join("params.toml");
+    write_params_to(&dir.join("params.toml"), p)
+}
+
+/// Writes the resolved parameters to `path` (the TOML that `--params` reads).
+pub fn write_params_to(path: &Path, p: &Params) -> Result<()> {
     let text = format!(
         "# Resolved parameters of this run (SI units); `shatter impact --params` reads this file.\n{}",
         p.to_toml_string()
     );
-    std::fs::write(&path, text).map_err(|e| Error::io(&path, e))
+    std::fs::write(path, text).map_err(|e| Error::io(path, e))
 }
 
 /// Streams `thermo.csv`, one flushed row per call.
