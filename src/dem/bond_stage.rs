@@ -809,6 +809,20 @@ pub(super) fn flat3(v: &[DVec3]) -> &[f64] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), 3 * v.len()) }
 }
 
+/// [`flat3`], writable.
+#[inline(always)]
+pub(super) fn flat3_mut(v: &mut [DVec3]) -> &mut [f64] {
+    // SAFETY: as in `flat3`; the borrow is exclusive.
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<f64>(), 3 * v.len()) }
+}
+
+/// [`flat4`], writable.
+#[inline(always)]
+pub(super) fn flat4_mut(q: &mut [DQuat]) -> &mut [f64] {
+    // SAFETY: as in `flat4`; the borrow is exclusive.
+    unsafe { std::slice::from_raw_parts_mut(q.as_mut_ptr().cast::<f64>(), 4 * q.len()) }
+}
+
 /// The f64 components (x, y, z, w) of an array of quaternions, in order.
 #[inline(always)]
 pub(super) fn flat4(q: &[DQuat]) -> &[f64] {

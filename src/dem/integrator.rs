@@ -20,7 +20,7 @@ use std::ops::Range;
 
 use glam::{DQuat, DVec3};
 
-use super::bond_stage::{flat3, flat4, quat, vec3};
+use super::bond_stage::{flat3, flat3_mut, flat4, flat4_mut};
 use super::lanes::{F4, Lanes, V3};
 use super::neighbors::Drift;
 
@@ -70,7 +70,10 @@ pub fn drift_rotate(x: &mut DVec3, q: &mut DQuat, v: DVec3, w: DVec3, dt: f64) {
 /// functions in their order and no fused multiply-add, so every lane gives the scalar result
 /// bit for bit (a test checks it). A group in which some particle turns by more than the
 /// Taylor range of [`drift_rotate`], or holds a value that is not finite, runs the scalar
-/// functions instead, as does the chunk's remainder.
+/// functions instead, as does the chunk's remainder. A group's particles are consecutive, so
+/// their records move as whole vectors ([`Lanes::load_vec3s`], [`Lanes::store_quats`]),
+/// transposed in registers: against lane-by-lane gathers and stores this took the stage from
+/// 6.7-7.1% to 5.3-5.4% of a one-thread step (`shatter bench --radius-mm 12.7 --threads 1`).
 pub struct FirstHalf<'a> {
     /// Forces, N.
     pub f: &'a [DVec3],
@@ -181,21 +184,15 @@ impl FirstHalf<'_> {
         (x, q, v, w): Bodies<'_>,
         drift: &mut LaneDrift<L>,
     ) -> bool {
-        let local = L::lanes(|l| k + l);
-        let global = L::lanes(|l| base + k + l);
-        let (c3, c4, g3) = (
-            L::index(&local, 3),
-            L::index(&local, 4),
-            L::index(&global, 3),
-        );
-        // SAFETY (gathers and loads): `chunk` asserted the lengths, and k + L::N <= x.len().
+        // SAFETY (loads and stores of the group's records): `chunk` asserted the lengths
+        // (below i32::MAX), and k + L::N <= x.len().
         let (f, t, mut vk, mut wk, xk) = unsafe {
             (
-                vec3::<L>(flat3(self.f), g3),
-                vec3::<L>(flat3(self.t), g3),
-                vec3::<L>(flat3(v), c3),
-                vec3::<L>(flat3(w), c3),
-                vec3::<L>(flat3(x), c3),
+                L::load_vec3s(flat3(self.f), base + k),
+                L::load_vec3s(flat3(self.t), base + k),
+                L::load_vec3s(flat3(v), k),
+                L::load_vec3s(flat3(w), k),
+                L::load_vec3s(flat3(x), k),
             )
         };
         let (inv_m, inv_i) = unsafe {
@@ -223,7 +220,7 @@ impl FirstHalf<'_> {
         let s = one - h2 / L::splat(6.0) + h2h2 / L::splat(120.0);
         let (x0, y0, z0, w0) = (s * half.x, s * half.y, s * half.z, c);
         // SAFETY: as above.
-        let (qv, qw) = unsafe { quat::<L>(flat4(q), c4) };
+        let (qv, qw) = unsafe { L::load_quats(flat4(q), k) };
         let (x1, y1, z1, w1) = (qv.x, qv.y, qv.z, qw);
         // glam's DQuat product (rotation * q), term by term.
         let rx = w0 * x1 + x0 * w1 + y0 * z1 - z0 * y1;
@@ -234,26 +231,17 @@ impl FirstHalf<'_> {
         // A lane that does not turn keeps its orientation untouched.
         let zero = L::splat(0.0);
         let keep = |new: L, old: L| h2.select_gt(zero, new * norm, old);
-        let qn = (keep(rx, x1), keep(ry, y1), keep(rz, z1), keep(rw, w1));
-        let (vx, vy, vz) = (vk.x.to_array(), vk.y.to_array(), vk.z.to_array());
-        let (wx, wy, wz) = (wk.x.to_array(), wk.y.to_array(), wk.z.to_array());
-        let (px, py, pz) = (xn.x.to_array(), xn.y.to_array(), xn.z.to_array());
-        let (qx, qy, qz, qw) = (
-            qn.0.to_array(),
-            qn.1.to_array(),
-            qn.2.to_array(),
-            qn.3.to_array(),
-        );
-        for l in 0..L::N {
-            let m = k + l;
-            v[m] = DVec3::new(vx[l], vy[l], vz[l]);
-            w[m] = DVec3::new(wx[l], wy[l], wz[l]);
-            x[m] = DVec3::new(px[l], py[l], pz[l]);
-            q[m] = DQuat::from_xyzw(qx[l], qy[l], qz[l], qw[l]);
+        let qn = [keep(rx, x1), keep(ry, y1), keep(rz, z1), keep(rw, w1)];
+        // SAFETY: as above.
+        unsafe {
+            L::store_vec3s(vk, flat3_mut(v), k);
+            L::store_vec3s(wk, flat3_mut(w), k);
+            L::store_vec3s(xn, flat3_mut(x), k);
+            L::store_quats(qn, flat4_mut(q), k);
         }
         // Drift::add in lanes: d = x - x_ref, measured against the shift.
         // SAFETY: as above.
-        let reference = unsafe { vec3::<L>(flat3(self.reference), g3) };
+        let reference = unsafe { L::load_vec3s(flat3(self.reference), base + k) };
         let clearance = L::from_array(L::lanes(|l| f64::from(self.clearance[base + k + l])));
         let d = V3::new(xn.x - reference.x, xn.y - reference.y, xn.z - reference.z);
         drift.add(d, self.shift, clearance);
@@ -301,10 +289,15 @@ impl<L: Lanes> LaneDrift<L> {
         let ordinary = clearance.select_gt(zero, zero, a2);
         self.t2 = self.t2.max(self.t1.min(ordinary));
         self.t1 = self.t1.max(ordinary);
-        let excess = L::splat(2.0) * a2.sqrt() - clearance;
-        self.free = self
-            .free
-            .max(clearance.select_gt(zero, excess, L::splat(f64::NEG_INFINITY)));
+        // Only where a lane is free: otherwise every lane would add -inf, which leaves the
+        // maximum as it is, and the square root's latency held up the pass (Zen 3: 7% of its
+        // samples sat on the instruction after it).
+        if clearance.any_positive() {
+            let excess = L::splat(2.0) * a2.sqrt() - clearance;
+            self.free =
+                self.free
+                    .max(clearance.select_gt(zero, excess, L::splat(f64::NEG_INFINITY)));
+        }
     }
 
     fn merge_into(self, mut drift: Drift) -> Drift {

@@ -259,6 +259,81 @@ pub trait Lanes: Real {
     /// Every `idx[l] + offset` must be below `flat.len()`, and below `i32::MAX`.
     unsafe fn gather_at(flat: &[f64], idx: Self::Index, offset: usize) -> Self;
 
+    /// The `N` consecutive 3-vectors from `flat[3 first..]` (an array of `DVec3` as f64), one
+    /// pack per component: the records of lanes `first..first + N` in order, where
+    /// [`Self::gather_at`] takes any.
+    ///
+    /// # Safety
+    /// `3 (first + N) <= flat.len() < i32::MAX`.
+    #[inline(always)]
+    unsafe fn load_vec3s(flat: &[f64], first: usize) -> V3<Self> {
+        let idx = Self::index(&Self::lanes(|l| first + l), 3);
+        // SAFETY: every 3 (first + l) + 2 is below flat.len(), by the caller's bound.
+        unsafe {
+            V3::new(
+                Self::gather_at(flat, idx, 0),
+                Self::gather_at(flat, idx, 1),
+                Self::gather_at(flat, idx, 2),
+            )
+        }
+    }
+
+    /// Writes lane `l`'s vector to `flat[3 (first + l)..][..3]`: the inverse of
+    /// [`Self::load_vec3s`].
+    ///
+    /// # Safety
+    /// `3 (first + N) <= flat.len()`.
+    #[inline(always)]
+    unsafe fn store_vec3s(v: V3<Self>, flat: &mut [f64], first: usize) {
+        let (x, y, z) = (v.x.to_array(), v.y.to_array(), v.z.to_array());
+        for l in 0..Self::N {
+            let at = 3 * (first + l);
+            // SAFETY: at + 2 < 3 (first + N) <= flat.len(), by the caller's bound.
+            unsafe {
+                *flat.get_unchecked_mut(at) = x[l];
+                *flat.get_unchecked_mut(at + 1) = y[l];
+                *flat.get_unchecked_mut(at + 2) = z[l];
+            }
+        }
+    }
+
+    /// The `N` consecutive quaternions from `flat[4 first..]` (an array of `DQuat` as f64:
+    /// x, y, z, w), as (vector part, scalar part).
+    ///
+    /// # Safety
+    /// `4 (first + N) <= flat.len() < i32::MAX`.
+    #[inline(always)]
+    unsafe fn load_quats(flat: &[f64], first: usize) -> (V3<Self>, Self) {
+        let idx = Self::index(&Self::lanes(|l| first + l), 4);
+        // SAFETY: every 4 (first + l) + 3 is below flat.len(), by the caller's bound.
+        unsafe {
+            (
+                V3::new(
+                    Self::gather_at(flat, idx, 0),
+                    Self::gather_at(flat, idx, 1),
+                    Self::gather_at(flat, idx, 2),
+                ),
+                Self::gather_at(flat, idx, 3),
+            )
+        }
+    }
+
+    /// Writes lane `l`'s quaternion (x, y, z, w) to `flat[4 (first + l)..][..4]`: the inverse
+    /// of [`Self::load_quats`].
+    ///
+    /// # Safety
+    /// `4 (first + N) <= flat.len()`.
+    #[inline(always)]
+    unsafe fn store_quats(q: [Self; 4], flat: &mut [f64], first: usize) {
+        let c = q.map(Self::to_array);
+        for l in 0..Self::N {
+            for (k, comp) in c.iter().enumerate() {
+                // SAFETY: 4 (first + l) + k < 4 (first + N) <= flat.len().
+                unsafe { *flat.get_unchecked_mut(4 * (first + l) + k) = comp[l] };
+            }
+        }
+    }
+
     /// Subtracts lane `l`'s `[a.x, a.y, a.z, b.x, b.y, b.z]` from the first six entries of
     /// `rows[at[l]]`, lane after lane for lanes `0..valid`: the same subtractions, in the same
     /// order, as six scalar ones per lane.
@@ -643,6 +718,96 @@ mod avx {
             unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
             a
         }
+        /// Three 32-byte loads and a 3 x 4 transpose in registers (two blends, a lane
+        /// permute, three shuffles), where the gathers take twelve loads and eight inserts.
+        #[inline(always)]
+        unsafe fn load_vec3s(flat: &[f64], first: usize) -> super::V3<Self> {
+            // SAFETY: AVX as above; the caller guarantees 12 f64 from 3 first.
+            unsafe {
+                // r0 = (a0 a1 a2 b0), r1 = (b1 b2 c0 c1), r2 = (c2 d0 d1 d2).
+                let p = flat.as_ptr().add(3 * first);
+                let (r0, r1, r2) = (
+                    _mm256_loadu_pd(p),
+                    _mm256_loadu_pd(p.add(4)),
+                    _mm256_loadu_pd(p.add(8)),
+                );
+                let u0 = _mm256_blend_pd::<0b1100>(r0, r1); // a0 a1 c0 c1
+                let u1 = _mm256_permute2f128_pd::<0x21>(r0, r2); // a2 b0 c2 d0
+                let u2 = _mm256_blend_pd::<0b1100>(r1, r2); // b1 b2 d1 d2
+                super::V3::new(
+                    F4Avx(_mm256_shuffle_pd::<0b1010>(u0, u1)),
+                    F4Avx(_mm256_shuffle_pd::<0b0101>(u0, u2)),
+                    F4Avx(_mm256_shuffle_pd::<0b1010>(u1, u2)),
+                )
+            }
+        }
+        /// The inverse of `load_vec3s`: three shuffles, two lane permutes and a blend, then
+        /// three 32-byte stores.
+        #[inline(always)]
+        unsafe fn store_vec3s(v: super::V3<Self>, flat: &mut [f64], first: usize) {
+            // SAFETY: AVX as above; the caller guarantees 12 f64 from 3 first.
+            unsafe {
+                let u0 = _mm256_unpacklo_pd(v.x.0, v.y.0); // a0 a1 c0 c1
+                let u1 = _mm256_shuffle_pd::<0b1010>(v.z.0, v.x.0); // a2 b0 c2 d0
+                let u2 = _mm256_unpackhi_pd(v.y.0, v.z.0); // b1 b2 d1 d2
+                let p = flat.as_mut_ptr().add(3 * first);
+                _mm256_storeu_pd(p, _mm256_permute2f128_pd::<0x20>(u0, u1));
+                _mm256_storeu_pd(p.add(4), _mm256_blend_pd::<0b1100>(u2, u0));
+                _mm256_storeu_pd(p.add(8), _mm256_permute2f128_pd::<0x31>(u1, u2));
+            }
+        }
+        /// Four 32-byte loads and a 4 x 4 transpose in registers.
+        #[inline(always)]
+        unsafe fn load_quats(flat: &[f64], first: usize) -> (super::V3<Self>, Self) {
+            // SAFETY: AVX as above; the caller guarantees 16 f64 from 4 first.
+            unsafe {
+                let p = flat.as_ptr().add(4 * first);
+                // No closure here: it would not inherit the caller's target features.
+                let r = [
+                    _mm256_loadu_pd(p),
+                    _mm256_loadu_pd(p.add(4)),
+                    _mm256_loadu_pd(p.add(8)),
+                    _mm256_loadu_pd(p.add(12)),
+                ];
+                let (t0, t1) = (
+                    _mm256_unpacklo_pd(r[0], r[1]),
+                    _mm256_unpackhi_pd(r[0], r[1]),
+                );
+                let (t2, t3) = (
+                    _mm256_unpacklo_pd(r[2], r[3]),
+                    _mm256_unpackhi_pd(r[2], r[3]),
+                );
+                (
+                    super::V3::new(
+                        F4Avx(_mm256_permute2f128_pd::<0x20>(t0, t2)),
+                        F4Avx(_mm256_permute2f128_pd::<0x20>(t1, t3)),
+                        F4Avx(_mm256_permute2f128_pd::<0x31>(t0, t2)),
+                    ),
+                    F4Avx(_mm256_permute2f128_pd::<0x31>(t1, t3)),
+                )
+            }
+        }
+        /// The inverse of `load_quats`.
+        #[inline(always)]
+        unsafe fn store_quats(q: [Self; 4], flat: &mut [f64], first: usize) {
+            // SAFETY: AVX as above; the caller guarantees 16 f64 from 4 first.
+            unsafe {
+                let [F4Avx(x), F4Avx(y), F4Avx(z), F4Avx(w)] = q;
+                let (t0, t2) = (
+                    _mm256_permute2f128_pd::<0x20>(x, z),
+                    _mm256_permute2f128_pd::<0x31>(x, z),
+                );
+                let (t1, t3) = (
+                    _mm256_permute2f128_pd::<0x20>(y, w),
+                    _mm256_permute2f128_pd::<0x31>(y, w),
+                );
+                let p = flat.as_mut_ptr().add(4 * first);
+                _mm256_storeu_pd(p, _mm256_unpacklo_pd(t0, t1));
+                _mm256_storeu_pd(p.add(4), _mm256_unpackhi_pd(t0, t1));
+                _mm256_storeu_pd(p.add(8), _mm256_unpacklo_pd(t2, t3));
+                _mm256_storeu_pd(p.add(12), _mm256_unpackhi_pd(t2, t3));
+            }
+        }
         /// The 4 x 8 transpose (two rows zero) in registers, then two aligned 32-byte
         /// subtractions per lane, each lane's loads the same size and place as the stores of
         /// the lane before it. The loop the compiler makes of the generic form loads across
@@ -1017,6 +1182,107 @@ mod tests {
                     .collect::<Vec<_>>()
             };
             assert_eq!(bits(&fast), bits(&port), "at = {at:?}, valid = {valid}");
+        }
+    }
+
+    /// The contiguous record loads and stores ([`Lanes::load_vec3s`], [`Lanes::store_vec3s`],
+    /// [`Lanes::load_quats`], [`Lanes::store_quats`]) of one pack: lane l holds record
+    /// first + l, bit for bit (-0.0 included), and a store writes those records and no other.
+    #[inline(always)]
+    fn records_in_order<L: Lanes>() {
+        use crate::dem::bond_stage::{flat3, flat3_mut, flat4, flat4_mut};
+        use glam::DQuat;
+        let (first, n) = (3, 3 + L::N + 2);
+        let bits3 = |v: DVec3| v.to_array().map(f64::to_bits);
+        let bits4 = |q: DQuat| q.to_array().map(f64::to_bits);
+        let v: Vec<DVec3> = (0..n)
+            .map(|k| {
+                let k = k as f64;
+                DVec3::new(
+                    k + 0.25,
+                    -k * 1e-9,
+                    if k == 4.0 { -0.0 } else { 1.0 / (k + 1.0) },
+                )
+            })
+            .collect();
+        let q: Vec<DQuat> = (0..n)
+            .map(|k| {
+                let k = k as f64;
+                DQuat::from_xyzw(
+                    k + 0.5,
+                    -k,
+                    1e-7 * k,
+                    if k == 5.0 { -0.0 } else { 1.0 / (k + 3.0) },
+                )
+            })
+            .collect();
+        // SAFETY: records first..first + N lie within both arrays (n = first + N + 2).
+        let (pv, (pq, pw)) = unsafe {
+            (
+                L::load_vec3s(flat3(&v), first),
+                L::load_quats(flat4(&q), first),
+            )
+        };
+        let (lv, qx, qy, qz, qw) = (
+            pv.unpack(),
+            pq.x.to_array(),
+            pq.y.to_array(),
+            pq.z.to_array(),
+            pw.to_array(),
+        );
+        for l in 0..L::N {
+            assert_eq!(bits3(lv[l]), bits3(v[first + l]), "vector lane {l}");
+            let got = DQuat::from_xyzw(qx[l], qy[l], qz[l], qw[l]);
+            assert_eq!(bits4(got), bits4(q[first + l]), "quaternion lane {l}");
+        }
+        let (mut v2, mut q2) = (
+            vec![DVec3::splat(7.0); n],
+            vec![DQuat::from_xyzw(7.0, 7.0, 7.0, 7.0); n],
+        );
+        // SAFETY: as above.
+        unsafe {
+            L::store_vec3s(pv, flat3_mut(&mut v2), first);
+            L::store_quats([pq.x, pq.y, pq.z, pw], flat4_mut(&mut q2), first);
+        }
+        for k in 0..n {
+            let inside = (first..first + L::N).contains(&k);
+            let (ev, eq) = if inside {
+                (v[k], q[k])
+            } else {
+                (DVec3::splat(7.0), DQuat::from_xyzw(7.0, 7.0, 7.0, 7.0))
+            };
+            assert_eq!(bits3(v2[k]), bits3(ev), "stored vector {k}");
+            assert_eq!(bits4(q2[k]), bits4(eq), "stored quaternion {k}");
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn records_in_order_avx2() {
+        records_in_order::<F4Avx>();
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn records_in_order_avx512() {
+        records_in_order::<F8Avx512>();
+    }
+
+    #[test]
+    fn record_loads_and_stores_keep_the_records_in_lane_order() {
+        records_in_order::<F4>();
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: AVX2 and FMA are available, checked just above.
+            unsafe { records_in_order_avx2() };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: AVX-512 F and VL are available, checked just above.
+            unsafe { records_in_order_avx512() };
         }
     }
 
