@@ -12,8 +12,8 @@ For each sample, round and core count, runs each set's LAMMPS then shatter, 1 co
 so every ratio comes from runs next to each other in time. LAMMPS's time is its "Loop time"
 (the run loop, setup excluded); shatter's is `shatter bench --from-start` (the step loop, setup
 excluded). Both divide by steps x initial bonds. Prints one line per run and a summary
-(median, min-max over rounds), with the pairing of the earlier harness (shatter's default
-against LAMMPS's usual set-up, in which shatter does more work) for comparison; writes a CSV.
+(median, min-max over rounds), which also pairs shatter's default with LAMMPS's usual set-up
+(there shatter does more work); writes a CSV.
 """
 import argparse
 import csv
@@ -132,8 +132,8 @@ def main():
             for c in cores:
                 lam, sha = runs(name, "lammps", lam_ct, c), runs(name, "shatter", sha_ct, c)
                 ratios = [l[9] / h[9] for l, h in zip(lam, sha)]
-                print(f"| {name} | {lam[0][1]:,} | {lam[0][2]:,} | {lam[0][7]} | {sha_ct} / {lam_ct} | "
-                      f"{c} | {fmt([l[9] for l in lam])} | {fmt([h[9] for h in sha])} | "
+                print(f"| {name} | {lam[0][1]:,} | {lam[0][2]:,} | {lam[0][7]} | "
+                      f"{sha_ct} / {lam_ct} | {c} | {fmt([l[9] for l in lam])} | {fmt([h[9] for h in sha])} | "
                       f"{fmt(ratios)} | {1e3 / statistics.median([h[9] for h in sha]):.1f} |")
     if 1 in cores and 2 in cores:
         print()
@@ -147,6 +147,7 @@ def main():
                     print(f"2-core efficiency {name} {code} ({ct}): median "
                           f"{statistics.median(eff):.2f} (rounds: "
                           f"{', '.join('%.2f' % e for e in eff)})")
+
 
 if __name__ == "__main__":
     main()

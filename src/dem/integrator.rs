@@ -69,11 +69,15 @@ pub fn drift_rotate(x: &mut DVec3, q: &mut DQuat, v: DVec3, w: DVec3, dt: f64) {
 /// Four or eight particles at a time in SIMD lanes, with the operations of the scalar
 /// functions in their order and no fused multiply-add, so every lane gives the scalar result
 /// bit for bit (a test checks it). A group in which some particle turns by more than the
-/// Taylor range of [`drift_rotate`], or holds a value that is not finite, runs the scalar
-/// functions instead, as does the chunk's remainder. A group's particles are consecutive, so
-/// their records move as whole vectors ([`Lanes::load_vec3s`], [`Lanes::store_quats`]),
-/// transposed in registers: against lane-by-lane gathers and stores this took the stage from
-/// 6.7-7.1% to 5.3-5.4% of a one-thread step (`shatter bench --radius-mm 12.7 --threads 1`).
+/// Taylor range of [`drift_rotate`], or whose spin is not finite, runs the scalar functions
+/// instead, as does the chunk's remainder. A group's particles are consecutive, so their
+/// records move as whole vectors, transposed in registers ([`Lanes::load_vec3s`],
+/// [`Lanes::store_quats`]).
+///
+/// Measured (`shatter bench --radius-mm 12.7 --threads 1`, BENCHMARKS.md, sixteenth session):
+/// the stage took 6.7-7.1% of the step with one load or store per lane and component, 5.4-5.7%
+/// with the whole records, and 5.3-5.4% once the free particles' square root ran only where a
+/// lane is free.
 pub struct FirstHalf<'a> {
     /// Forces, N.
     pub f: &'a [DVec3],
@@ -152,7 +156,9 @@ impl FirstHalf<'_> {
     fn chunk<L: Lanes>(&self, base: usize, bodies: Bodies<'_>) -> Drift {
         let (x, q, v, w) = bodies;
         let n = x.len();
-        // The unchecked gathers in `group` rely on these bounds, checked once per chunk.
+        // The unchecked record loads and stores in `group` rely on these bounds, checked once
+        // per chunk: every record index is below base + n <= f.len(), and 4 f.len() fits the
+        // 32-bit offsets of the lane-by-lane forms.
         assert!(q.len() == n && v.len() == n && w.len() == n);
         assert!(base + n <= self.f.len() && base + n <= self.t.len());
         assert!(base + n <= self.inv_mass.len() && base + n <= self.inv_inertia.len());
@@ -184,8 +190,8 @@ impl FirstHalf<'_> {
         (x, q, v, w): Bodies<'_>,
         drift: &mut LaneDrift<L>,
     ) -> bool {
-        // SAFETY (loads and stores of the group's records): `chunk` asserted the lengths
-        // (below i32::MAX), and k + L::N <= x.len().
+        // SAFETY (loads and stores of the group's records): `chunk` asserted every array's
+        // length (base + n at least, 4 f.len() below i32::MAX), and k + L::N <= n.
         let (f, t, mut vk, mut wk, xk) = unsafe {
             (
                 L::load_vec3s(flat3(self.f), base + k),
@@ -290,8 +296,7 @@ impl<L: Lanes> LaneDrift<L> {
         self.t2 = self.t2.max(self.t1.min(ordinary));
         self.t1 = self.t1.max(ordinary);
         // Only where a lane is free: otherwise every lane would add -inf, which leaves the
-        // maximum as it is, and the square root's latency held up the pass (Zen 3: 7% of its
-        // samples sat on the instruction after it).
+        // maximum as it is, and the square root's latency would hold up the pass.
         if clearance.any_positive() {
             let excess = L::splat(2.0) * a2.sqrt() - clearance;
             self.free =

@@ -264,7 +264,7 @@ pub trait Lanes: Real {
     /// [`Self::gather_at`] takes any.
     ///
     /// # Safety
-    /// `3 (first + N) <= flat.len() < i32::MAX`.
+    /// `3 (first + N) <= flat.len()`, and `3 (first + N) <= i32::MAX`.
     #[inline(always)]
     unsafe fn load_vec3s(flat: &[f64], first: usize) -> V3<Self> {
         let idx = Self::index(&Self::lanes(|l| first + l), 3);
@@ -301,7 +301,7 @@ pub trait Lanes: Real {
     /// x, y, z, w), as (vector part, scalar part).
     ///
     /// # Safety
-    /// `4 (first + N) <= flat.len() < i32::MAX`.
+    /// `4 (first + N) <= flat.len()`, and `4 (first + N) <= i32::MAX`.
     #[inline(always)]
     unsafe fn load_quats(flat: &[f64], first: usize) -> (V3<Self>, Self) {
         let idx = Self::index(&Self::lanes(|l| first + l), 4);
