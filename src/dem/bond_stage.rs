@@ -35,7 +35,7 @@ use super::beam::{
 use super::contact_stage::lane_contact;
 use super::hertz::ContactCoefficients;
 use super::incidence::{EndForce, prefetch_line};
-use super::lanes::{F4, Lanes, Row, V3, rotate};
+use super::lanes::{F4, Lanes, Row, V3, quat, rotate, vec3};
 use super::state::{Bonds, Particles, bond_normal};
 use crate::params::Params;
 
@@ -828,41 +828,6 @@ pub(super) fn flat4_mut(q: &mut [DQuat]) -> &mut [f64] {
 pub(super) fn flat4(q: &[DQuat]) -> &[f64] {
     // SAFETY: DQuat is four f64 (x, y, z, w) with no padding.
     unsafe { std::slice::from_raw_parts(q.as_ptr().cast::<f64>(), 4 * q.len()) }
-}
-
-/// Each lane's particle vector `flat[idx..idx+3]` (`idx` from [`Lanes::index`] with stride 3).
-///
-/// # Safety
-/// As [`Lanes::gather_at`].
-#[inline(always)]
-pub(super) unsafe fn vec3<L: Lanes>(flat: &[f64], idx: L::Index) -> V3<L> {
-    // SAFETY: forwarded to the caller.
-    unsafe {
-        V3::new(
-            L::gather_at(flat, idx, 0),
-            L::gather_at(flat, idx, 1),
-            L::gather_at(flat, idx, 2),
-        )
-    }
-}
-
-/// Each lane's orientation as (vector part, scalar part) (`idx` with stride 4).
-///
-/// # Safety
-/// As [`Lanes::gather_at`].
-#[inline(always)]
-pub(super) unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
-    // SAFETY: forwarded to the caller.
-    unsafe {
-        (
-            V3::new(
-                L::gather_at(flat, idx, 0),
-                L::gather_at(flat, idx, 1),
-                L::gather_at(flat, idx, 2),
-            ),
-            L::gather_at(flat, idx, 3),
-        )
-    }
 }
 
 /// True when some flag of `flags[first..first + n]` is set, for n = 4 or 8: one word load

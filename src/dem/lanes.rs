@@ -269,13 +269,7 @@ pub trait Lanes: Real {
     unsafe fn load_vec3s(flat: &[f64], first: usize) -> V3<Self> {
         let idx = Self::index(&Self::lanes(|l| first + l), 3);
         // SAFETY: every 3 (first + l) + 2 is below flat.len(), by the caller's bound.
-        unsafe {
-            V3::new(
-                Self::gather_at(flat, idx, 0),
-                Self::gather_at(flat, idx, 1),
-                Self::gather_at(flat, idx, 2),
-            )
-        }
+        unsafe { vec3(flat, idx) }
     }
 
     /// Writes lane `l`'s vector to `flat[3 (first + l)..][..3]`: the inverse of
@@ -306,16 +300,7 @@ pub trait Lanes: Real {
     unsafe fn load_quats(flat: &[f64], first: usize) -> (V3<Self>, Self) {
         let idx = Self::index(&Self::lanes(|l| first + l), 4);
         // SAFETY: every 4 (first + l) + 3 is below flat.len(), by the caller's bound.
-        unsafe {
-            (
-                V3::new(
-                    Self::gather_at(flat, idx, 0),
-                    Self::gather_at(flat, idx, 1),
-                    Self::gather_at(flat, idx, 2),
-                ),
-                Self::gather_at(flat, idx, 3),
-            )
-        }
+        unsafe { quat(flat, idx) }
     }
 
     /// Writes lane `l`'s quaternion (x, y, z, w) to `flat[4 (first + l)..][..4]`: the inverse
@@ -403,6 +388,41 @@ impl Lanes for F4 {
     #[inline(always)]
     fn to_array(self) -> [f64; 4] {
         self.0
+    }
+}
+
+/// Each lane's particle vector `flat[idx..idx+3]` (`idx` from [`Lanes::index`] with stride 3).
+///
+/// # Safety
+/// As [`Lanes::gather_at`].
+#[inline(always)]
+pub unsafe fn vec3<L: Lanes>(flat: &[f64], idx: L::Index) -> V3<L> {
+    // SAFETY: forwarded to the caller.
+    unsafe {
+        V3::new(
+            L::gather_at(flat, idx, 0),
+            L::gather_at(flat, idx, 1),
+            L::gather_at(flat, idx, 2),
+        )
+    }
+}
+
+/// Each lane's orientation as (vector part, scalar part) (`idx` with stride 4).
+///
+/// # Safety
+/// As [`Lanes::gather_at`].
+#[inline(always)]
+pub unsafe fn quat<L: Lanes>(flat: &[f64], idx: L::Index) -> (V3<L>, L) {
+    // SAFETY: forwarded to the caller.
+    unsafe {
+        (
+            V3::new(
+                L::gather_at(flat, idx, 0),
+                L::gather_at(flat, idx, 1),
+                L::gather_at(flat, idx, 2),
+            ),
+            L::gather_at(flat, idx, 3),
+        )
     }
 }
 
