@@ -1,10 +1,10 @@
 //! `shatter bench`: cost per bond-step and per particle-step of impact simulations.
 //!
 //! For each case (an hcp sphere of a given radius, or a sample folder read with `--sample`;
-//! Table I parameters, or those of `--params`), the sample is fired at the plate and stepped a fixed number of steps, from
-//! the first contact on (or from t = 0 with `--from-start`, as the LAMMPS peer in `bench/peer`
-//! times its run); the wall time of those steps is divided by steps x bonds and
-//! steps x particles. Each thread count runs the same steps in the same process, and
+//! Table I parameters, or those of `--params`), the sample is fired at the plate and stepped a
+//! fixed number of steps, from the first contact on (or from t = 0 with `--from-start`, as the
+//! LAMMPS peer in `bench/peer` times its run); the wall time of those steps is divided by
+//! steps x bonds and steps x particles. Each thread count runs the same steps in the same process, and
 //! `--repeat` alternates the thread counts round by round, so the ratios between them are
 //! measured on the same machine at the same time.
 //!

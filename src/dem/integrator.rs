@@ -237,7 +237,10 @@ impl FirstHalf<'_> {
         // A lane that does not turn keeps its orientation untouched.
         let zero = L::splat(0.0);
         let keep = |new: L, old: L| h2.select_gt(zero, new * norm, old);
-        let qn = [keep(rx, x1), keep(ry, y1), keep(rz, z1), keep(rw, w1)];
+        let qn = (
+            V3::new(keep(rx, x1), keep(ry, y1), keep(rz, z1)),
+            keep(rw, w1),
+        );
         // SAFETY: as above.
         unsafe {
             L::store_vec3s(vk, flat3_mut(v), k);

@@ -303,14 +303,14 @@ pub trait Lanes: Real {
         unsafe { quat(flat, idx) }
     }
 
-    /// Writes lane `l`'s quaternion (x, y, z, w) to `flat[4 (first + l)..][..4]`: the inverse
-    /// of [`Self::load_quats`].
+    /// Writes lane `l`'s quaternion (vector part, scalar part), as x, y, z, w, to
+    /// `flat[4 (first + l)..][..4]`: the inverse of [`Self::load_quats`].
     ///
     /// # Safety
     /// `4 (first + N) <= flat.len()`.
     #[inline(always)]
-    unsafe fn store_quats(q: [Self; 4], flat: &mut [f64], first: usize) {
-        let c = q.map(Self::to_array);
+    unsafe fn store_quats((v, w): (V3<Self>, Self), flat: &mut [f64], first: usize) {
+        let c = [v.x, v.y, v.z, w].map(Self::to_array);
         for l in 0..Self::N {
             for (k, comp) in c.iter().enumerate() {
                 // SAFETY: 4 (first + l) + k < 4 (first + N) <= flat.len().
@@ -809,10 +809,14 @@ mod avx {
         }
         /// The inverse of `load_quats`.
         #[inline(always)]
-        unsafe fn store_quats(q: [Self; 4], flat: &mut [f64], first: usize) {
+        unsafe fn store_quats(
+            (v, F4Avx(w)): (super::V3<Self>, Self),
+            flat: &mut [f64],
+            first: usize,
+        ) {
             // SAFETY: AVX as above; the caller guarantees 16 f64 from 4 first.
             unsafe {
-                let [F4Avx(x), F4Avx(y), F4Avx(z), F4Avx(w)] = q;
+                let (x, y, z) = (v.x.0, v.y.0, v.z.0);
                 let (t0, t2) = (
                     _mm256_permute2f128_pd::<0x20>(x, z),
                     _mm256_permute2f128_pd::<0x31>(x, z),
@@ -1262,7 +1266,7 @@ mod tests {
         // SAFETY: as above.
         unsafe {
             L::store_vec3s(pv, flat3_mut(&mut v2), first);
-            L::store_quats([pq.x, pq.y, pq.z, pw], flat4_mut(&mut q2), first);
+            L::store_quats((pq, pw), flat4_mut(&mut q2), first);
         }
         for k in 0..n {
             let inside = (first..first + L::N).contains(&k);
