@@ -13,7 +13,10 @@ so every ratio comes from runs next to each other in time. LAMMPS's time is its 
 (the run loop, setup excluded); shatter's is `shatter bench --from-start` (the step loop, setup
 excluded). Both divide by steps x initial bonds. Prints one line per run and a summary
 (median, min-max over rounds), which also pairs shatter's default with LAMMPS's usual set-up
-(there shatter does more work); writes a CSV.
+(there shatter does more work); writes a CSV. The summary also gives the ratio of each code's
+fastest run over the rounds: a host's load only ever slows a run, so on a shared machine the
+fastest runs are the nearest to each code's unloaded speed, and that ratio the least moved by
+which run the load happened to hit.
 """
 import argparse
 import csv
@@ -124,8 +127,8 @@ def main():
     print()
     print("| sample | particles | bonds | steps | shatter / LAMMPS interactions | cores | "
           "LAMMPS ns/bond-step | shatter ns/bond-step | LAMMPS/shatter (per round) | "
-          "shatter M bond-steps/s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "fastest LAMMPS / fastest shatter | shatter M bond-steps/s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for s in a.samples:
         name = os.path.basename(s.rstrip("/"))
         for sha_ct, lam_ct in pairings:
@@ -134,7 +137,8 @@ def main():
                 ratios = [l[9] / h[9] for l, h in zip(lam, sha)]
                 print(f"| {name} | {lam[0][1]:,} | {lam[0][2]:,} | {lam[0][7]} | "
                       f"{sha_ct} / {lam_ct} | {c} | {fmt([l[9] for l in lam])} | {fmt([h[9] for h in sha])} | "
-                      f"{fmt(ratios)} | {1e3 / statistics.median([h[9] for h in sha]):.1f} |")
+                      f"{fmt(ratios)} | {min(l[9] for l in lam) / min(h[9] for h in sha):.1f} | "
+                      f"{1e3 / statistics.median([h[9] for h in sha]):.1f} |")
     if 1 in cores and 2 in cores:
         print()
         for s in a.samples:
@@ -146,7 +150,8 @@ def main():
                     eff = [o / (2 * t) for o, t in zip(one, two)]
                     print(f"2-core efficiency {name} {code} ({ct}): median "
                           f"{statistics.median(eff):.2f} (rounds: "
-                          f"{', '.join('%.2f' % e for e in eff)})")
+                          f"{', '.join('%.2f' % e for e in eff)}; fastest runs: "
+                          f"{min(one) / (2 * min(two)):.2f})")
 
 
 if __name__ == "__main__":
