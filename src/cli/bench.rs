@@ -4,9 +4,9 @@
 //! Table I parameters, or those of `--params`), the sample is fired at the plate and stepped a
 //! fixed number of steps, from the first contact on (or from t = 0 with `--from-start`, as the
 //! LAMMPS peer in `bench/peer` times its run); the wall time of those steps is divided by
-//! steps x bonds and steps x particles. Each thread count runs the same steps in the same process, and
-//! `--repeat` alternates the thread counts round by round, so the ratios between them are
-//! measured on the same machine at the same time.
+//! steps x bonds and steps x particles. Each thread count runs the same steps in the same
+//! process, and `--repeat` alternates the thread counts round by round, so the ratios between
+//! them are measured on the same machine at the same time.
 //!
 //! `--params` takes a parameter file as `shatter impact` does (the peer harness times
 //! shatter with `interaction.bonded_contacts = false` that way, beside LAMMPS's usual set-up).

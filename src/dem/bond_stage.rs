@@ -35,7 +35,7 @@ use super::beam::{
 use super::contact_stage::lane_contact;
 use super::hertz::ContactCoefficients;
 use super::incidence::{EndForce, prefetch_line};
-use super::lanes::{F4, Lanes, Row, V3, quat, rotate, vec3};
+use super::lanes::{F4, Lanes, Row, V3, flat3, flat4, quat, rotate, vec3};
 use super::state::{Bonds, Particles, bond_normal};
 use crate::params::Params;
 
@@ -800,34 +800,6 @@ fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
 #[inline(always)]
 fn rotate_pair<L: Lanes>(q: (V3<L>, L), axis: V3<L>, normal: V3<L>) -> (V3<L>, V3<L>) {
     (rotate(q.0, q.1, axis), rotate(q.0, q.1, normal))
-}
-
-/// The f64 components of an array of vectors, in order.
-#[inline(always)]
-pub(super) fn flat3(v: &[DVec3]) -> &[f64] {
-    // SAFETY: DVec3 is three f64 with no padding (glam's scalar-math f64 vector).
-    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), 3 * v.len()) }
-}
-
-/// [`flat3`], writable.
-#[inline(always)]
-pub(super) fn flat3_mut(v: &mut [DVec3]) -> &mut [f64] {
-    // SAFETY: as in `flat3`; the borrow is exclusive.
-    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<f64>(), 3 * v.len()) }
-}
-
-/// [`flat4`], writable.
-#[inline(always)]
-pub(super) fn flat4_mut(q: &mut [DQuat]) -> &mut [f64] {
-    // SAFETY: as in `flat4`; the borrow is exclusive.
-    unsafe { std::slice::from_raw_parts_mut(q.as_mut_ptr().cast::<f64>(), 4 * q.len()) }
-}
-
-/// The f64 components (x, y, z, w) of an array of quaternions, in order.
-#[inline(always)]
-pub(super) fn flat4(q: &[DQuat]) -> &[f64] {
-    // SAFETY: DQuat is four f64 (x, y, z, w) with no padding.
-    unsafe { std::slice::from_raw_parts(q.as_ptr().cast::<f64>(), 4 * q.len()) }
 }
 
 /// True when some flag of `flags[first..first + n]` is set, for n = 4 or 8: one word load

@@ -15,10 +15,10 @@
 
 use glam::DVec3;
 
-use super::bond_stage::{LaneSums, end_offsets, flat3};
+use super::bond_stage::{LaneSums, end_offsets};
 use super::hertz::{ContactCoefficients, ContactTerms, contact_law};
 use super::incidence::PairForce;
-use super::lanes::{F4, Lanes, V3, vec3};
+use super::lanes::{F4, Lanes, V3, flat3, vec3};
 
 /// What the contact kernel reads.
 pub struct ContactStage<'a> {

@@ -20,8 +20,7 @@ use std::ops::Range;
 
 use glam::{DQuat, DVec3};
 
-use super::bond_stage::{flat3, flat3_mut, flat4, flat4_mut};
-use super::lanes::{F4, Lanes, V3};
+use super::lanes::{F4, Lanes, V3, flat3, flat3_mut, flat4, flat4_mut};
 use super::neighbors::Drift;
 
 /// Half kick (stages 1 and 4): `half_dt` = dt / 2.

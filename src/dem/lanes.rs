@@ -13,7 +13,7 @@
 
 use std::ops::{Add, AddAssign, Div, Index, IndexMut, Mul, Neg, Sub};
 
-use glam::DVec3;
+use glam::{DQuat, DVec3};
 
 /// A real number type: `f64` or a pack of lanes.
 pub trait Real:
@@ -389,6 +389,34 @@ impl Lanes for F4 {
     fn to_array(self) -> [f64; 4] {
         self.0
     }
+}
+
+/// The f64 components of an array of vectors, in order.
+#[inline(always)]
+pub(super) fn flat3(v: &[DVec3]) -> &[f64] {
+    // SAFETY: DVec3 is three f64 with no padding (glam's scalar-math f64 vector).
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<f64>(), 3 * v.len()) }
+}
+
+/// [`flat3`], writable.
+#[inline(always)]
+pub(super) fn flat3_mut(v: &mut [DVec3]) -> &mut [f64] {
+    // SAFETY: as in `flat3`; the borrow is exclusive.
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<f64>(), 3 * v.len()) }
+}
+
+/// The f64 components (x, y, z, w) of an array of quaternions, in order.
+#[inline(always)]
+pub(super) fn flat4(q: &[DQuat]) -> &[f64] {
+    // SAFETY: DQuat is four f64 (x, y, z, w) with no padding.
+    unsafe { std::slice::from_raw_parts(q.as_ptr().cast::<f64>(), 4 * q.len()) }
+}
+
+/// [`flat4`], writable.
+#[inline(always)]
+pub(super) fn flat4_mut(q: &mut [DQuat]) -> &mut [f64] {
+    // SAFETY: as in `flat4`; the borrow is exclusive.
+    unsafe { std::slice::from_raw_parts_mut(q.as_mut_ptr().cast::<f64>(), 4 * q.len()) }
 }
 
 /// Each lane's particle vector `flat[idx..idx+3]` (`idx` from [`Lanes::index`] with stride 3).
@@ -1214,7 +1242,6 @@ mod tests {
     /// first + l, bit for bit (-0.0 included), and a store writes those records and no other.
     #[inline(always)]
     fn records_in_order<L: Lanes>() {
-        use crate::dem::bond_stage::{flat3, flat3_mut, flat4, flat4_mut};
         use glam::DQuat;
         let (first, n) = (3, 3 + L::N + 2);
         let bits3 = |v: DVec3| v.to_array().map(f64::to_bits);
