@@ -179,7 +179,8 @@ fn multiphase_sample_has_crystallites_labels_and_no_overlaps() {
         assert!(counts[label] > 0, "no {label} bonds: {counts:?}");
     }
     let g = &st.generator;
-    let amorphous = g["amorphous_volume_fraction"].as_f64().unwrap();
+    let amorphous = st.phase_volume_fractions["amorphous"];
+    assert!((amorphous + st.phase_volume_fractions["crystalline"] - 1.0).abs() < 1e-12);
     // Paper: 0.2 +- 0.05 at its size; the 6 mm sphere holds only ~11 grains, so the fraction
     // fluctuates more: 0.2 +- 0.1.
     assert!(
@@ -191,8 +192,58 @@ fn multiphase_sample_has_crystallites_labels_and_no_overlaps() {
         grains, 11,
         "100 grains per 12.7 mm sphere, scaled by volume"
     );
-    assert!(g["grains_with_particles"].as_u64().unwrap() >= grains - 1);
+    let crystallites = st.crystallites.as_ref().unwrap();
+    assert!(crystallites.in_sample as u64 >= grains - 1);
     check_stress_free(s);
+}
+
+/// The statistics of sample.json, recounted from the sample: per-label bonds and lengths, and
+/// the bonds inside and around the whole crystallites.
+#[test]
+fn sample_statistics_match_a_recount() {
+    let (s, st) = multiphase();
+    let n = s.len() as f64;
+    let per_label: f64 = st.bonds_per_element_by_label.values().sum();
+    assert!((per_label - st.bonds_per_particle).abs() < 1e-12);
+    for label in BondLabel::ALL {
+        let bonds: Vec<_> = s.bonds.iter().filter(|b| b.label == label).collect();
+        let key = label.as_str();
+        assert_eq!(
+            st.bonds_per_element_by_label[key],
+            bonds.len() as f64 / n,
+            "{key}"
+        );
+        let mean = bonds.iter().map(|b| s.rest_length(b)).sum::<f64>() / bonds.len() as f64;
+        assert!((st.mean_bond_length_by_label_m[key] - mean).abs() < 1e-12 * mean);
+        assert!((st.mean_bond_length_by_label_diameters[key] - mean / D).abs() < 1e-9);
+    }
+    // Whole crystallites: the grains the generator reports whole, recounted by element.
+    let c = st.crystallites.as_ref().unwrap();
+    assert!(
+        c.whole >= 1,
+        "the 6 mm sample has a whole crystallite: {c:?}"
+    );
+    let grains: std::collections::BTreeSet<i64> =
+        s.grain.iter().copied().filter(|g| *g >= 0).collect();
+    assert_eq!(c.in_sample, grains.len());
+    assert!(c.mean_bonds_inside < c.mean_bonds_touching);
+    // Inside a crystallite every bond is a lattice bond: at most 6 per element (12 neighbors).
+    assert!(
+        (3.0..6.0).contains(&c.bonds_per_element_inside),
+        "{}",
+        c.bonds_per_element_inside
+    );
+    assert!((c.bonds_per_element_inside - c.mean_bonds_inside / c.mean_elements).abs() < 1e-12);
+}
+
+/// A sphere smaller than ten grains is cut from the middle of a ten-grain packing, so the
+/// grain size stays the material's and the placement does not fail.
+#[test]
+fn a_small_multiphase_sphere_is_cut_from_ten_grains() {
+    let (s, st, _) = multiphase_sphere(3.5e-3, &Params::default(), 2).unwrap();
+    assert_eq!(st.generator["grains"].as_u64().unwrap(), 10);
+    check_geometry(&s, 3.5e-3);
+    assert!(s.phase.contains(&Phase::Amorphous) && s.phase.contains(&Phase::Crystalline));
 }
 
 #[test]
@@ -255,7 +306,7 @@ fn generation_does_not_depend_on_thread_count() {
     let b = two.install(|| multiphase_sphere(5e-3, &p, 4).unwrap().0);
     same(&a, &b, "multiphase");
     // The comparison of labels means little unless the sample has every kind of bond: at 5 mm
-    // (6 grains at the paper's grain size) it has all four; a 3 mm sphere is one crystallite.
+    // (cut from 10 grains of the paper's size) it has all four.
     for label in BondLabel::ALL {
         assert!(
             a.bonds.iter().any(|b| b.label == label),

@@ -2,7 +2,9 @@
 //! Section II and Appendix A; MODEL.md section 5).
 //!
 //! 1. Grains are packed by Appendix A ([`super::grains`]) in a sphere `grains.confinement_ratio`
-//!    times the sample's, so that the sample is cut from the grain packing.
+//!    times the sample's, so that the sample is cut from the grain packing; a sample smaller
+//!    than 10 grains' worth is cut from the middle of a 10-grain packing, so that the grain
+//!    size stays the material's.
 //! 2. Each grain is filled with an hcp lattice (spacing d) in its own random orientation,
 //!    centred on its centroid: sites inside the grain (up to r/2 beyond its faces) and the
 //!    sphere become crystalline
@@ -32,7 +34,7 @@ use super::gev::Gev;
 use super::grains::{GrainPacking, grain_volume_fraction, pack_grains, random_rotation};
 use super::packing::{Schedule, pack};
 use super::sphere_volume;
-use super::stats::SampleStats;
+use super::stats::{Crystallites, SampleStats};
 use super::voronoi::voronoi_pairs;
 use super::{BondLabel, Phase, Sample, SampleBond};
 use crate::params::Params;
@@ -43,6 +45,9 @@ use crate::{Error, Result};
 /// the crystallite fills its grain up to the faces instead of stopping half a particle short,
 /// which would leave gaps thinner than an element between grains, too thin for the matrix.
 const CRYSTAL_REACH: f64 = 0.5;
+
+/// Fewest grains a sample is cut from (see `multiphase_sphere`).
+const MIN_GRAINS: usize = 10;
 
 /// Radius scale the interstitial particles start from before growing to full size.
 const GROW_START: f64 = 0.85;
@@ -74,9 +79,14 @@ pub fn multiphase_sphere(
     let r = 0.5 * d;
     check_radius(radius, d)?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    // A small sample is cut from the middle of a packing of at least MIN_GRAINS grains of the
+    // material's size: a few grains as large as the sphere cannot be placed at random.
+    let g = &params.grains;
+    let grain_radius =
+        radius.max(g.reference_radius_m * (MIN_GRAINS as f64 / g.count as f64).cbrt());
     let packing = pack_grains(
-        radius * params.grains.confinement_ratio,
-        params.grains.count_for(radius),
+        grain_radius * params.grains.confinement_ratio,
+        params.grains.count_for(grain_radius),
         &params.grains,
         &mut rng,
     )?;
@@ -222,9 +232,21 @@ pub fn multiphase_sphere(
         .expect("packing json is an object");
     obj.insert("interstitial_removed_at_full_size".into(), n_removed.into());
     obj.insert("interstitial_inserted".into(), n_amorphous.into());
-    for (k, v) in grain_json(&sample, &packing, radius, grain_fraction) {
+    for (k, v) in grain_json(&packing, grain_fraction) {
         obj.insert(k, v);
     }
+    stats.phase_volume_fractions = [
+        ("amorphous".to_string(), 1.0 - grain_fraction),
+        ("crystalline".to_string(), grain_fraction),
+    ]
+    .into();
+    // A crystallite is whole when every vertex of its grain lies inside the sphere.
+    let whole: Vec<bool> = packing
+        .grains
+        .iter()
+        .map(|g| g.vertices.iter().all(|v| v.length() <= radius))
+        .collect();
+    stats.crystallites = Some(Crystallites::measure(&sample, &whole));
     stats.generator = generator;
     stats.generation_time_s = started.elapsed().as_secs_f64();
     let norm = |v: &[f64]| {
@@ -302,56 +324,10 @@ fn insert_randomly(
 }
 
 /// Grain statistics for `sample.json`.
-fn grain_json(
-    sample: &Sample,
-    packing: &GrainPacking,
-    radius: f64,
-    grain_fraction: f64,
-) -> Vec<(String, serde_json::Value)> {
-    let n_grains = packing.grains.len();
-    let mut elements = vec![0usize; n_grains];
-    let mut bonds = vec![0usize; n_grains];
-    for g in &sample.grain {
-        if *g >= 0 {
-            elements[*g as usize] += 1;
-        }
-    }
-    for b in &sample.bonds {
-        if b.label == BondLabel::Crystalline {
-            bonds[sample.grain[b.i as usize] as usize] += 1;
-        }
-    }
-    // Crystallites inside the sample: every vertex of the grain within the sphere.
-    let inside: Vec<usize> = (0..n_grains)
-        .filter(|&g| {
-            elements[g] > 0
-                && packing.grains[g]
-                    .vertices
-                    .iter()
-                    .all(|v| v.length() <= radius)
-        })
-        .collect();
-    let mean = |v: &[usize]| {
-        if inside.is_empty() {
-            0.0
-        } else {
-            inside.iter().map(|&g| v[g]).sum::<usize>() as f64 / inside.len() as f64
-        }
-    };
+fn grain_json(packing: &GrainPacking, grain_fraction: f64) -> Vec<(String, serde_json::Value)> {
     vec![
-        ("grains".into(), n_grains.into()),
-        (
-            "grains_with_particles".into(),
-            elements.iter().filter(|e| **e > 0).count().into(),
-        ),
-        ("crystallites_inside".into(), inside.len().into()),
-        ("elements_per_crystallite".into(), mean(&elements).into()),
-        ("bonds_per_crystallite".into(), mean(&bonds).into()),
+        ("grains".into(), packing.grains.len().into()),
         ("grain_volume_fraction".into(), grain_fraction.into()),
-        (
-            "amorphous_volume_fraction".into(),
-            (1.0 - grain_fraction).into(),
-        ),
         (
             "grain_fraction_as_placed".into(),
             packing.initial_fraction.into(),
