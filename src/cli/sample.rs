@@ -1,9 +1,11 @@
 //! `shatter sample`: generate a sample and write it as a sample folder.
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use shatter::dem::Simulation;
 use shatter::output::VtkSeries;
@@ -128,20 +130,32 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
         }
         SampleKind::Amorphous(c) => {
             let params = load_params(&c.generator.params)?;
-            let (s, stats) = amorphous::amorphous_sphere(
+            let bar = packing_bar();
+            let (s, stats) = amorphous::amorphous_sphere_reporting(
                 c.generator.radius_mm * 1e-3,
                 &params,
                 c.generator.seed,
+                &|done, all| {
+                    bar.set_length(all);
+                    bar.set_position(done);
+                },
             )?;
+            bar.finish_and_clear();
             (s, stats, c.out, params, None)
         }
         SampleKind::Multiphase(c) => {
             let params = load_params(&c.generator.params)?;
-            let (s, stats, grains) = multiphase::multiphase_sphere(
+            let bar = packing_bar();
+            let (s, stats, grains) = multiphase::multiphase_sphere_reporting(
                 c.generator.radius_mm * 1e-3,
                 &params,
                 c.generator.seed,
+                &|done, all| {
+                    bar.set_length(all);
+                    bar.set_position(done);
+                },
             )?;
+            bar.finish_and_clear();
             (s, stats, c.out, params, Some(grains))
         }
     };
@@ -160,4 +174,17 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
     VtkSeries::create(&out.join("vtk"), &sample, &sample.position)?.write(&sim)?;
     say!("{}\n-> {}", stats.describe(), out.display());
     Ok(())
+}
+
+/// A bar over the packing's steps on a terminal; hidden otherwise.
+fn packing_bar() -> ProgressBar {
+    let bar = ProgressBar::new(0);
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} [{elapsed_precise}] packing: step {pos} / {len}")
+            .expect("valid template"),
+    );
+    bar
 }

@@ -19,7 +19,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 use super::crystalline::hcp_sites;
-use super::packing::{Packed, Schedule, pack};
+use super::packing::{Packed, Progress, Schedule, pack};
 use super::sphere_volume;
 use super::stats::SampleStats;
 use super::voronoi::voronoi_pairs;
@@ -94,6 +94,16 @@ pub(crate) fn check_radius(radius: f64, diameter: f64) -> Result<()> {
 
 /// An amorphous sphere of `radius` (m) from the generator `seed`, with its statistics.
 pub fn amorphous_sphere(radius: f64, params: &Params, seed: u64) -> Result<(Sample, SampleStats)> {
+    amorphous_sphere_reporting(radius, params, seed, &|_, _| {})
+}
+
+/// [`amorphous_sphere`], telling `progress` how far the packing has come.
+pub fn amorphous_sphere_reporting(
+    radius: f64,
+    params: &Params,
+    seed: u64,
+    progress: Progress,
+) -> Result<(Sample, SampleStats)> {
     let started = Instant::now();
     params.validate()?;
     let p = &params.packing;
@@ -134,6 +144,7 @@ pub fn amorphous_sphere(radius: f64, params: &Params, seed: u64) -> Result<(Samp
         schedule,
         params,
         rng.random(),
+        progress,
     )?;
     check_packing(&packed, params)?;
     // Where the packing jammed before the wall reached R, the sample is the jammed sphere.

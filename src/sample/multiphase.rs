@@ -32,7 +32,7 @@ use super::amorphous::{check_packing, check_radius, packing_json, target_fractio
 use super::crystalline::hcp_sites;
 use super::gev::Gev;
 use super::grains::{GrainPacking, grain_volume_fraction, pack_grains, random_rotation};
-use super::packing::{Schedule, pack};
+use super::packing::{Progress, Schedule, pack};
 use super::sphere_volume;
 use super::stats::{Crystallites, SampleStats};
 use super::voronoi::voronoi_pairs;
@@ -72,6 +72,16 @@ pub fn multiphase_sphere(
     radius: f64,
     params: &Params,
     seed: u64,
+) -> Result<(Sample, SampleStats, GrainReport)> {
+    multiphase_sphere_reporting(radius, params, seed, &|_, _| {})
+}
+
+/// [`multiphase_sphere`], telling `progress` how far the packing has come.
+pub fn multiphase_sphere_reporting(
+    radius: f64,
+    params: &Params,
+    seed: u64,
+    progress: Progress,
 ) -> Result<(Sample, SampleStats, GrainReport)> {
     let started = Instant::now();
     params.validate()?;
@@ -149,7 +159,15 @@ pub fn multiphase_sphere(
         wall_end: radius,
         grow_start: GROW_START,
     };
-    let packed = pack(&position, &radii, &mobile, schedule, params, rng.random())?;
+    let packed = pack(
+        &position,
+        &radii,
+        &mobile,
+        schedule,
+        params,
+        rng.random(),
+        progress,
+    )?;
     check_packing(&packed, params)?;
     // Where the growth jammed short of full size, interstitial particles that would overlap at
     // full size are removed (in pair order), so the sample starts stress-free.

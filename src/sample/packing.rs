@@ -85,7 +85,11 @@ pub fn hertz_contact_time(m_eff: f64, r_eff: f64, e_star: f64, v: f64) -> f64 {
     2.868 * (m_eff * m_eff / (r_eff * e_star * e_star * v)).powf(0.2)
 }
 
-/// Packs the particles; fixed particles (`mobile[i] == false`) are held in place.
+/// Reports a long generation's progress: (steps done, steps in all).
+pub type Progress<'a> = &'a dyn Fn(u64, u64);
+
+/// Packs the particles; fixed particles (`mobile[i] == false`) are held in place. `progress`
+/// hears of every hundredth step.
 pub fn pack(
     start: &[DVec3],
     radius: &[f64],
@@ -93,6 +97,7 @@ pub fn pack(
     schedule: Schedule,
     params: &Params,
     seed: u64,
+    progress: Progress,
 ) -> Result<Packed> {
     let p = &params.packing;
     let n = start.len();
@@ -276,6 +281,9 @@ pub fn pack(
                 }
             });
         step += 1;
+        if step % 100 == 0 {
+            progress(step, total);
+        }
         if step <= p.compress_steps && pair_overlap < GROW_HOLD * p.inflation {
             grown = (grown + grow_rate).min(1.0);
         }
