@@ -281,7 +281,7 @@ pub fn pack(
                 }
             });
         step += 1;
-        if step % 100 == 0 {
+        if step.is_multiple_of(100) {
             progress(step, total);
         }
         if step <= p.compress_steps && pair_overlap < GROW_HOLD * p.inflation {
