@@ -238,6 +238,11 @@ mod tests {
         for x in &mut sim.particles.x {
             *x *= 0.97;
         }
+        // Radii from 0.2 to 0.3 mm, so that the two spheres of a pair have their own lever
+        // arms (an arm taken from the other sphere shows only where the radii differ).
+        for (a, r) in sim.particles.radius.iter_mut().enumerate() {
+            *r *= 0.8 + 0.1 * (a % 5) as f64;
+        }
         let p = &sim.particles;
         let list = VerletList::build(&p.x, &p.radius, 0.4 * 0.5e-3, |_, _| false);
         let c = ContactCoefficients::new(3e9, 0.2, 3e9, 0.2, 1e-4, 1e-4, 0.3);

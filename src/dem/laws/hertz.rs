@@ -309,4 +309,140 @@ mod tests {
         assert!((ft - c.friction * r.normal_force).abs() < 1e-12 * ft);
         assert!(r.force_j.y < 0.0);
     }
+
+    #[test]
+    fn normal_force_and_energy_are_the_closed_form() {
+        // Two Table I elements (E^p = 3.0 GPa, nu = 0.2, d_e = 0.5 mm; nu from MODEL.md), by
+        // hand: E* = E / (2 (1 - nu^2)) = 3.0e9 / 1.92 = 1.5625e9 Pa, R* = r / 2 = 1.25e-4 m.
+        // At xi = 10 um: F = (4/3) E* sqrt(R*) xi^(3/2) = 0.736 569 563 7 N and
+        // U = (8/15) E* sqrt(R*) xi^(5/2) = 2.946 278 255e-6 J.
+        // Unequal spheres of 0.2 and 0.3 mm, the second of the plate's material (1000 GPa,
+        // nu = 0.2): R* = 0.2 * 0.3 / 0.5 mm = 1.2e-4 m, 1/E* = 0.96 / 3e9 + 0.96 / 1e12 =
+        // 3.2096e-10 / Pa, E* = 3.115 653 040 877 368e9 Pa.
+        let el = crate::params::Params::default().elements;
+        assert_eq!(
+            (el.youngs_modulus_pa, el.poisson_ratio, el.diameter_m),
+            (3.0e9, 0.2, 0.5e-3),
+            "Table I"
+        );
+        let hertz = |e_star: f64, r_star: f64, xi: f64| {
+            let f = 4.0 / 3.0 * e_star * r_star.sqrt() * xi.powf(1.5);
+            (f, 8.0 / 15.0 * e_star * r_star.sqrt() * xi.powf(2.5))
+        };
+        let xi = 1e-5;
+        let (f, u) = hertz(1.5625e9, 1.25e-4, xi);
+        assert!((f - 0.736_569_563_7).abs() < 1e-10 && (u - 2.946_278_255e-6).abs() < 1e-15);
+        for (r_i, r_j, e_j, e_star, r_star) in [
+            (0.25e-3, 0.25e-3, 3.0e9, 1.5625e9, 1.25e-4),
+            (0.2e-3, 0.3e-3, 1.0e12, 3.115_653_040_877_368e9, 1.2e-4),
+        ] {
+            let c = ContactCoefficients::new(3.0e9, 0.2, e_j, 0.2, 0.0, 0.0, 1.0);
+            let a = Body {
+                r: r_i,
+                ..body(DVec3::ZERO, DVec3::ZERO, DVec3::ZERO)
+            };
+            let b = Body {
+                r: r_j,
+                ..body(
+                    DVec3::new(r_i + r_j - xi, 0.0, 0.0),
+                    DVec3::ZERO,
+                    DVec3::ZERO,
+                )
+            };
+            let r = hertz_contact(&a, &b, &c).unwrap();
+            // The overlap the law sees, r_i + r_j - |x_j - x_i|, is xi to the rounding of
+            // the 0.5 mm centre distance (1e-16 of it, 5e-15 of xi), which F (xi^1.5) and U
+            // (xi^2.5) carry as at most 1.5e-14: 1e-13 holds that and catches any factor in
+            // E* or R*.
+            let (f, u) = hertz(e_star, r_star, xi);
+            assert!(
+                (r.force_j.x - f).abs() < 1e-13 * f,
+                "{r_i}: {} vs {f}",
+                r.force_j.x
+            );
+            assert!((r.normal_force - f).abs() < 1e-13 * f);
+            assert!(
+                (r.energy - u).abs() < 1e-13 * u,
+                "{r_i}: {} vs {u}",
+                r.energy
+            );
+            assert!(r.force_j.y == 0.0 && r.force_j.z == 0.0);
+        }
+    }
+
+    #[test]
+    fn unequal_spheres_turn_about_their_own_contact_points() {
+        // Radii 0.2 and 0.3 mm overlapping by xi along a generic normal, sliding and spinning.
+        // By hand (module doc): the contact point lies a_i = r_i - xi/2 from i along n and
+        // a_j = r_j - xi/2 from j against it; its velocities are v_i + w_i x (a_i n) and
+        // v_j + w_j x (-a_j n), v_rel their difference (j minus i), v_n = v_rel . n and
+        // v_t = v_rel - v_n n; F_j = ((4/3) E* sqrt(R* xi) xi - gamma_n v_n) n + F_t with
+        // F_t = -gamma_t v_t below the Coulomb cap and -mu F_n v_t / |v_t| above it; the
+        // torques are those of -F_j and F_j at the contact point: T_i = a_i n x (-F_j),
+        // T_j = -a_j n x F_j. E* = 1.5625e9 Pa and R* = 1.2e-4 m (see the closed-form test).
+        let (r_i, r_j, xi) = (0.2e-3, 0.3e-3, 2e-5);
+        let n = DVec3::new(0.3, -0.5, 0.8).normalize();
+        let a = Body {
+            x: DVec3::ZERO,
+            v: DVec3::new(0.4, -1.1, 0.3),
+            w: DVec3::new(900.0, -300.0, 1500.0),
+            r: r_i,
+        };
+        let b = Body {
+            x: (r_i + r_j - xi) * n,
+            v: DVec3::new(-0.7, 0.2, 0.5),
+            w: DVec3::new(-400.0, 1200.0, 200.0),
+            r: r_j,
+        };
+        // The overlap and normal as the positions give them, so that only the law differs.
+        let d = b.x - a.x;
+        let (n, xi) = (d.normalize(), r_i + r_j - d.length());
+        let (arm_i, arm_j) = (r_i - 0.5 * xi, r_j - 0.5 * xi);
+        let v_rel = (b.v + b.w.cross(-arm_j * n)) - (a.v + a.w.cross(arm_i * n));
+        let v_n = v_rel.dot(n);
+        let v_t = v_rel - v_n * n;
+        for (gamma_t, capped) in [(1e-4, false), (1e3, true)] {
+            let c = ContactCoefficients { gamma_t, ..coeff() };
+            let f_n = 4.0 / 3.0 * 1.5625e9 * (1.2e-4 * xi).sqrt() * xi - c.gamma_n * v_n;
+            assert_eq!(gamma_t * v_t.length() > c.friction * f_n, capped);
+            let f_t = if capped {
+                -c.friction * f_n * v_t.normalize()
+            } else {
+                -gamma_t * v_t
+            };
+            let f_j = f_n * n + f_t;
+            // n x F_j = n x F_t: taken from F_t, whose 1e-4 N would otherwise carry the
+            // rounding of F_n (2 N).
+            let (t_i, t_j) = (arm_i * n.cross(-f_t), -arm_j * n.cross(f_t));
+            let r = hertz_contact(&a, &b, &c).unwrap();
+            // Every term is a product of a few roundings of quantities of its own size, so
+            // the law and the hand formula agree to ~1e-16 of the force and of the friction
+            // torque (observed: exactly and <= 2.1e-16); 1e-14 holds that, and a lever arm
+            // of the other sphere (50% off) or without its half overlap (3% off) fails by far.
+            let (tf, tt) = (1e-14 * f_j.length(), 1e-14 * t_j.length().max(t_i.length()));
+            assert!(
+                (r.force_j - f_j).length() < tf,
+                "{capped}: {} vs {f_j}",
+                r.force_j
+            );
+            assert!(
+                (r.torque_i - t_i).length() < tt,
+                "{capped}: {} vs {t_i}",
+                r.torque_i
+            );
+            assert!(
+                (r.torque_j - t_j).length() < tt,
+                "{capped}: {} vs {t_j}",
+                r.torque_j
+            );
+            // Angular momentum about any fixed point o is conserved: (x_i - o) x F_i +
+            // (x_j - o) x F_j + T_i + T_j = 0, here with o 3 mm off.
+            let o = DVec3::new(3e-3, -1e-3, 2e-3);
+            let total =
+                (a.x - o).cross(-r.force_j) + (b.x - o).cross(r.force_j) + r.torque_i + r.torque_j;
+            // The two moments about o (3.7 mm arms) cancel to their rounding, 1e-16 of
+            // |o| |F|.
+            assert!(total.length() < 1e-14 * 3.7e-3 * f_j.length(), "{total}");
+        }
+    }
 }

@@ -37,9 +37,12 @@ mod tests {
             r: 0.25e-3,
         };
         let r = plate_contact(&p, &c).unwrap();
+        // By hand: R = r = 0.25 mm, 1/E* = 0.96 / 3e9 + 0.96 / 1e12 = 3.2096e-10 / Pa,
+        // E* = 3.115 653 040 877 368e9 Pa, and the damping gamma_n |v_n| = 1e-4 N pushes too.
         let xi: f64 = 0.01e-3;
-        let elastic = c.hertz * (0.25e-3 * xi).sqrt() * xi;
-        assert!((r.force_j.z - (elastic + 1e-4)).abs() < 1e-9 * elastic);
+        let elastic = 4.0 / 3.0 * 3.115_653_040_877_368e9 * (0.25e-3 * xi).sqrt() * xi;
+        // The law's overlap r - z rounds to 1e-16 of 0.25 mm, 2.5e-15 of xi, so F to 4e-15.
+        assert!((r.force_j.z - (elastic + 1e-4)).abs() < 1e-13 * elastic);
         assert!(r.dissipation > 0.0);
         let above = Body {
             x: DVec3::new(0.0, 0.0, 0.26e-3),
