@@ -37,6 +37,9 @@ mod observe;
 mod stages;
 mod time_step;
 
+#[cfg(test)]
+pub(crate) mod tests;
+
 /// Items per parallel work unit (also the granularity of the deterministic partial sums).
 ///
 /// 512 rather than 2,048: with larger units a worker that finishes its share of a stage early

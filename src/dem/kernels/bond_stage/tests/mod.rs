@@ -8,6 +8,8 @@ use crate::dem::kernels::incidence::PairForce;
 use crate::params::Params;
 use crate::sample::crystalline::hcp_sphere;
 
+mod breaking;
+
 /// A deformed, spinning, partly overlapping hcp ball with some slots broken.
 fn scene() -> (Simulation, ContactCoefficients) {
     let s = hcp_sphere(1.6e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
