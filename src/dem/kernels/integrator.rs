@@ -480,13 +480,32 @@ mod tests {
 
     #[test]
     fn rotation_is_exact_for_constant_spin() {
-        let mut q = DQuat::IDENTITY;
-        let mut x = DVec3::ZERO;
-        let w = DVec3::new(0.0, 0.0, 2.0);
-        for _ in 0..1000 {
-            drift_rotate(&mut x, &mut q, DVec3::ZERO, w, 1e-3);
+        // 1000 steps at constant spin, on the Taylor branch (h = |w| dt / 2 = 1e-3) and on the
+        // sin/cos branch (h = 0.015), against the one rotation by the total angle.
+        let steps = 1000;
+        let dt = 1e-3;
+        for w in [
+            DVec3::new(0.0, 0.0, 2.0),
+            30.0 * DVec3::new(1.0, -2.0, 0.5).normalize(),
+        ] {
+            let (mut q, mut x) = (DQuat::IDENTITY, DVec3::ZERO);
+            for _ in 0..steps {
+                drift_rotate(&mut x, &mut q, DVec3::ZERO, w, dt);
+            }
+            let expect = DQuat::from_axis_angle(w.normalize(), w.length() * dt * steps as f64);
+            // The angle of the rotation between them, 2 atan2(|vector part|, |scalar part|)
+            // of q expect^-1 (exact to rounding at small angles, unlike 1 - |q . expect|).
+            let d = q * expect.conjugate();
+            let angle = 2.0 * d.xyz().length().atan2(d.w.abs());
+            // Each step rounds the step rotation's four components and the 16 products and
+            // sums of the quaternion product and the renormalisation: a few units of 1.1e-16
+            // in each component, which turn q by at most twice that. 4 EPSILON (9e-16 rad)
+            // per step bounds the accumulated error, 8.9e-13 rad here; the errors observed
+            // are 1.0e-15 and 5.0e-15 rad, as roundings of both signs partly cancel. A bound
+            // on 1 - |q . expect| = 1 - cos(angle / 2) ~ angle^2 / 8 instead would have to be
+            // 1e-25 for the same angle, far below the rounding of the dot product itself.
+            let bound = steps as f64 * 4.0 * f64::EPSILON;
+            assert!(angle < bound, "{w}: {angle:e} rad after {steps} steps");
         }
-        let expect = DQuat::from_rotation_z(2.0);
-        assert!(q.dot(expect).abs() > 1.0 - 1e-12);
     }
 }
