@@ -135,9 +135,10 @@ mod tests {
         (lo.powf(a) + u * (hi.powf(a) - lo.powf(a))).powf(1.0 / a)
     }
 
-    fn fit_synthetic(tau: f64, seed: u64) -> PowerLawFit {
-        // 10 realizations x 20000 fragments on [1e-5, 1]: about 1.5e5 fragments below 1% of M
-        // in 14 fitted bins, so the statistical error of tau is about 0.005.
+    fn fit_synthetic(tau: f64, seed: u64) -> (PowerLawFit, MassDistribution) {
+        // 10 realizations x 20000 fragments on [1e-5, 1]: 4e4 to 6e4 of them in the 11 bins
+        // the fit takes (6.3e-5 to 1e-2 of M; the bins below are narrower than three element
+        // masses), which give tau a statistical error of 3e-3 to 5e-3.
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let recs: Vec<_> = (0..10)
             .map(|r| {
@@ -151,16 +152,57 @@ mod tests {
         let refs: Vec<_> = recs.iter().collect();
         let ms = super::super::distribution::single_element_mass(refs.iter().copied()).unwrap();
         let d = mass_distribution(&refs, 100.0, ms).unwrap();
-        fit_power_law(&d, POWER_LAW_MAX_MASS).ok().copied().unwrap()
+        (
+            fit_power_law(&d, POWER_LAW_MAX_MASS).ok().copied().unwrap(),
+            d,
+        )
     }
 
     #[test]
     fn recovers_tau_of_a_pure_power_law() {
         for (tau, seed) in [(1.6, 1), (5.0 / 3.0, 2), (1.9, 3)] {
-            let fit = fit_synthetic(tau, seed);
-            eprintln!("tau {tau}: fitted {} +- {} ({fit:?})", fit.tau, fit.tau_se);
-            assert!((fit.tau - tau).abs() < 0.05, "tau {tau}: {fit:?}");
-            assert!(fit.tau_se > 0.0 && fit.tau_se < 0.05, "{fit:?}");
+            let (fit, d) = fit_synthetic(tau, seed);
+            // The statistical error of tau from the counts alone: ln F of a bin with n
+            // fragments has variance 1/n (Poisson), so the slope weighted by n has variance
+            // 1 / S_xx, S_xx = sum n (ln m - mean)^2 over the fitted bins.
+            let bins: Vec<_> = d
+                .bins
+                .iter()
+                .filter(|b| b.count > 0 && b.lo >= fit.mass_range[0] && b.hi <= fit.mass_range[1])
+                .collect();
+            assert_eq!(bins.len(), fit.bins_used);
+            let n: f64 = bins.iter().map(|b| b.count as f64).sum();
+            let mean = bins
+                .iter()
+                .map(|b| b.count as f64 * b.center.ln())
+                .sum::<f64>()
+                / n;
+            let sxx: f64 = bins
+                .iter()
+                .map(|b| b.count as f64 * (b.center.ln() - mean).powi(2))
+                .sum();
+            let sigma = 1.0 / sxx.sqrt();
+            eprintln!(
+                "tau {tau}: fitted {} +- {} ({} sigma, sigma {sigma:e}, {n} fragments) ({fit:?})",
+                fit.tau,
+                fit.tau_se,
+                (fit.tau - tau) / sigma
+            );
+            // 4 sigma (0.013 to 0.021 here): an unbiased fit stays inside with probability
+            // 1 - 6e-5; a bias of 1% of tau does not (observed: 0.3, 1.4 and -2.1 sigma).
+            assert!(
+                (fit.tau - tau).abs() < 4.0 * sigma,
+                "tau {tau}: {fit:?}, sigma {sigma}"
+            );
+            // The fit's own error is sigma times sqrt(chi^2 / dof); with 9 degrees of freedom
+            // chi^2 / dof lies in [0.19, 2.62] with probability 0.99, so tau_se in [0.44, 1.62]
+            // sigma (observed 0.85, 1.30, 0.87).
+            let ratio = fit.tau_se / sigma;
+            assert!(
+                (0.44..1.62).contains(&ratio),
+                "tau_se {} = {ratio} sigma",
+                fit.tau_se
+            );
             assert!(fit.mass_range[1] <= 0.01 * (1.0 + 1e-9));
         }
     }
