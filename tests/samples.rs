@@ -180,7 +180,10 @@ fn multiphase_sample_has_crystallites_labels_and_no_overlaps() {
     }
     let g = &st.generator;
     let amorphous = st.phase_volume_fractions["amorphous"];
-    assert!((amorphous + st.phase_volume_fractions["crystalline"] - 1.0).abs() < 1e-12);
+    assert_eq!(
+        st.phase_volume_fractions["crystalline"],
+        g["grain_volume_fraction"].as_f64().unwrap()
+    );
     // Paper: 0.2 +- 0.05 at its size; the 6 mm sphere holds only ~11 grains, so the fraction
     // fluctuates more: 0.2 +- 0.1.
     assert!(
@@ -213,27 +216,53 @@ fn sample_statistics_match_a_recount() {
             bonds.len() as f64 / n,
             "{key}"
         );
+        let Some(reported) = st.mean_bond_length_by_label_m.get(key) else {
+            assert!(bonds.is_empty(), "{key} has bonds but no mean length");
+            continue;
+        };
         let mean = bonds.iter().map(|b| s.rest_length(b)).sum::<f64>() / bonds.len() as f64;
-        assert!((st.mean_bond_length_by_label_m[key] - mean).abs() < 1e-12 * mean);
+        assert!((reported - mean).abs() < 1e-12 * mean, "{key}");
         assert!((st.mean_bond_length_by_label_diameters[key] - mean / D).abs() < 1e-9);
     }
-    // Whole crystallites: the grains the generator reports whole, recounted by element.
+    // Crystallites, recounted from the particles' grain ids and the bonds over the grains the
+    // generator names whole.
     let c = st.crystallites.as_ref().unwrap();
     assert!(
         c.whole >= 1,
         "the 6 mm sample has a whole crystallite: {c:?}"
     );
-    let grains: std::collections::BTreeSet<i64> =
-        s.grain.iter().copied().filter(|g| *g >= 0).collect();
-    assert_eq!(c.in_sample, grains.len());
-    assert!(c.mean_bonds_inside < c.mean_bonds_touching);
+    assert_eq!(c.whole, c.whole_ids.len());
+    let n_grains = s.grain.iter().copied().max().unwrap() as usize + 1;
+    let mut elements = vec![0usize; n_grains];
+    let mut inside = vec![0usize; n_grains];
+    let mut touching = vec![0usize; n_grains];
+    for g in s.grain.iter().filter(|g| **g >= 0) {
+        elements[*g as usize] += 1;
+    }
+    for b in &s.bonds {
+        let (gi, gj) = (s.grain[b.i as usize], s.grain[b.j as usize]);
+        if gi >= 0 && gi == gj {
+            inside[gi as usize] += 1;
+            touching[gi as usize] += 1;
+        } else {
+            for g in [gi, gj].into_iter().filter(|g| *g >= 0) {
+                touching[g as usize] += 1;
+            }
+        }
+    }
+    assert_eq!(c.in_sample, elements.iter().filter(|e| **e > 0).count());
+    let mean = |v: &[usize]| c.whole_ids.iter().map(|&g| v[g] as f64).sum::<f64>() / c.whole as f64;
+    assert_eq!(c.mean_elements, mean(&elements));
+    assert_eq!(c.mean_bonds_inside, mean(&inside));
+    assert_eq!(c.mean_bonds_touching, mean(&touching));
+    assert!(c.whole_ids.iter().all(|&g| elements[g] > 0));
     // Inside a crystallite every bond is a lattice bond: at most 6 per element (12 neighbors).
     assert!(
         (3.0..6.0).contains(&c.bonds_per_element_inside),
         "{}",
         c.bonds_per_element_inside
     );
-    assert!((c.bonds_per_element_inside - c.mean_bonds_inside / c.mean_elements).abs() < 1e-12);
+    assert!(c.mean_bonds_inside < c.mean_bonds_touching);
 }
 
 /// A sphere smaller than ten grains is cut from the middle of a ten-grain packing, so the

@@ -186,5 +186,7 @@ fn packing_bar() -> ProgressBar {
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] packing: step {pos} / {len}")
             .expect("valid template"),
     );
+    // The grain packing and the lattices come before the first step.
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
     bar
 }

@@ -182,6 +182,7 @@ pub(crate) fn packing_json(p: &Packed) -> serde_json::Value {
         "packing_time_step_s": p.dt,
         "packing_final_wall_radius_m": p.wall,
         "packing_radius_scale_reached": p.grown,
+        "packing_full_size_fraction": p.full_size,
         "packing_steps": p.steps,
         "packing_neighbor_rebuilds": p.rebuilds,
         "packing_max_overlap": p.max_overlap,

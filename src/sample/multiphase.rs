@@ -10,11 +10,13 @@
 //!    sphere become crystalline
 //!    particles with the grain's id; where sites of two grains come closer than d across their
 //!    shared face, the one of the higher-numbered grain is dropped.
-//! 3. The interstitial space is filled with amorphous particles, as many as fill the space
-//!    outside the grains to the type II solid fraction, inserted one by one at random free
-//!    positions at 0.85 of their radius. They are packed as in type II with the crystallites
-//!    held: random velocities, growth to full size inside the spherical confinement, viscous
-//!    cooling.
+//! 3. The interstitial space is filled with amorphous particles, up to as many as fill the
+//!    space outside the grains to the type II solid fraction, inserted one by one at random
+//!    free positions at 0.75 of their radius. They are packed as in type II with the
+//!    crystallites held: random velocities, growth towards full size inside the spherical
+//!    confinement (each particle grows while it has room, see [`super::packing`]), viscous
+//!    cooling. Particles that still overlap at full size, where a pocket jammed before its
+//!    particles had grown, are removed, so the sample starts stress-free.
 //! 4. All particles are bonded along the Voronoi tessellation ([`super::voronoi`]); pairs in
 //!    one grain keep only nearest-neighbor lattice bonds (the crystallites are "connected
 //!    like in the [crystalline] method"). Labels: crystalline (same grain), inter-crystalline
@@ -28,7 +30,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Serialize;
 
-use super::amorphous::{check_packing, check_radius, packing_json, target_fraction};
+use super::amorphous::{check_radius, packing_json, target_fraction};
 use super::crystalline::hcp_sites;
 use super::gev::Gev;
 use super::grains::{GrainPacking, grain_volume_fraction, pack_grains, random_rotation};
@@ -49,8 +51,10 @@ const CRYSTAL_REACH: f64 = 0.5;
 /// Fewest grains a sample is cut from (see `multiphase_sphere`).
 const MIN_GRAINS: usize = 10;
 
-/// Radius scale the interstitial particles start from before growing to full size.
-const GROW_START: f64 = 0.85;
+/// Radius scale the interstitial particles start from before growing to full size: small
+/// enough that random insertion puts more particles into the thin pockets between grains than
+/// fit there at full size (at 0.85 the insertion, not the space, limited the matrix).
+const GROW_START: f64 = 0.75;
 /// Monte-Carlo points for the grain volume fraction (standard error ~ 0.1%).
 const VOLUME_SAMPLES: usize = 200_000;
 
@@ -168,7 +172,9 @@ pub fn multiphase_sphere_reporting(
         rng.random(),
         progress,
     )?;
-    check_packing(&packed, params)?;
+    // The packing's deepest overlaps can exceed what the inflation removes where growing
+    // particles press a jammed one against a held crystallite; those particles are removed
+    // below with the others that overlap at full size, so the sample starts stress-free.
     // Where the growth jammed short of full size, interstitial particles that would overlap at
     // full size are removed (in pair order), so the sample starts stress-free.
     // The wall holds the packing with overlaps below the inflation: a particle poking out of
@@ -283,7 +289,8 @@ pub fn multiphase_sphere_reporting(
 /// Up to `wanted` centres inserted one by one at random positions in the sphere where a particle
 /// of radius `GROW_START r` (inflated) touches neither the `fixed` particles (radius r) nor the
 /// earlier insertions; stops after `ATTEMPTS_PER_PARTICLE * wanted` tries (random sequential
-/// adsorption jams near 38% at the small radius, 0.38 / GROW_START^3 ~ 0.62 once grown).
+/// adsorption jams near 38% at the small radius, 0.38 / GROW_START^3 ~ 0.9 once grown, more
+/// than fits: the growth jams and the excess is removed).
 fn insert_randomly(
     fixed: &[DVec3],
     r: f64,
@@ -292,7 +299,9 @@ fn insert_randomly(
     inflation: f64,
     rng: &mut Xoshiro256PlusPlus,
 ) -> Vec<DVec3> {
-    const ATTEMPTS_PER_PARTICLE: usize = 40;
+    // Most tries land in a crystallite; 400 per particle fill the pockets (40 left 60% of
+    // them empty at 12.7 mm, 2000 add 1.7% more elements in three times the time).
+    const ATTEMPTS_PER_PARTICLE: usize = 400;
     let small = GROW_START * r * (1.0 + inflation);
     let big = r * (1.0 + inflation);
     let cell = 2.0 * big;

@@ -10,13 +10,17 @@
 //! F = -m v / tau to every mobile particle.
 //!
 //! Schedule over `compress_steps`: the wall radius moves at a constant rate from `wall_start`
-//! towards `wall_end` (holding while the packing pushes back harder than a gas, see [`HOLD`]), and the radii of mobile particles from `grow_start` r to r (growth compresses
-//! the interstitial pockets of a multiphase sample, which a shrinking wall cannot reach while
-//! the crystallites are held; in reduced units it is the same compression). Then
-//! `settle_steps` at the final size with faster cooling.
+//! towards `wall_end` (holding while the packing pushes back harder than a gas, see [`HOLD`]),
+//! and the radius of each mobile particle from `grow_start` r towards r at a constant rate
+//! while its own deepest overlap is small ([`GROW_HOLD`]): growth compresses the interstitial
+//! pockets of a multiphase sample, which a shrinking wall cannot reach while the crystallites
+//! are held, and a pocket that jams does not stop the others. Then `settle_steps` at the final
+//! size with faster cooling.
 //!
 //! Radii are inflated by `packing.inflation` during packing; once the caller sets them back
-//! the packing's overlaps (checked to be smaller) vanish and the sample starts stress-free.
+//! the packing's overlaps vanish where they are smaller (the amorphous generator checks that
+//! they all are; the multiphase one removes the particles that still overlap), and the sample
+//! starts stress-free.
 //!
 //! Time step: dt = t_c / `steps_per_contact`, with the Hertz contact duration
 //! t_c = 2.87 (m*^2 / (R* E*^2 v))^(1/5) of the smallest pair at v = 2 `speed_m_s`.
@@ -42,8 +46,9 @@ use crate::{Error, Result};
 /// while the wall still moves through the brief, shallower overlaps of gas collisions.
 const HOLD: f64 = 1.0;
 
-/// Growth holds while the largest pair overlap (over r_i + r_j) exceeds this multiple of
-/// `packing.inflation`, so static overlaps stay well inside what the inflation removes.
+/// A particle's growth holds while its deepest pair overlap (over r_i + r_j) exceeds this
+/// multiple of `packing.inflation`, so static overlaps stay well inside what the inflation
+/// removes; particles with room keep growing where others have jammed.
 const GROW_HOLD: f64 = 0.6;
 
 /// How the confinement and the mobile particles change during compression.
@@ -70,8 +75,10 @@ pub struct Packed {
     pub residual_kinetic: f64,
     /// Confining radius at the end, m (above the scheduled one where the packing jammed).
     pub wall: f64,
-    /// Radius scale the mobile particles reached (below 1 where the growth jammed and held).
+    /// The smallest radius scale a mobile particle reached (below 1 where its growth jammed).
     pub grown: f64,
+    /// Share of the mobile particles that reached full size.
+    pub full_size: f64,
     /// Time step used, s.
     pub dt: f64,
     /// Steps taken.
@@ -177,34 +184,39 @@ pub fn pack(
     let growth_lead = 0.25 * skin / (2.0 * r_max);
     let total = p.compress_steps + p.settle_steps;
     let grow_rate = (1.0 - schedule.grow_start).max(0.0) / p.compress_steps as f64;
-    let radii = |g: f64| -> Vec<f64> {
-        r_inf
-            .iter()
-            .zip(mobile)
-            .map(|(&r, &m)| if m { r * g } else { r })
-            .collect()
-    };
+    let radii =
+        |scale: &[f64]| -> Vec<f64> { r_inf.iter().zip(scale).map(|(r, g)| r * g).collect() };
 
     let mut list = VerletList::default();
-    let mut built_scale = f64::NEG_INFINITY;
+    let mut built_scale = vec![f64::NEG_INFINITY; n];
     let mut rebuilds = 0;
     let mut buffer: Vec<PairForce> = Vec::new();
     let mut force = vec![DVec3::ZERO; n];
     let mut step: u64 = 0;
-    let mut grown = schedule.grow_start.min(1.0);
-    let mut r_now = radii(grown);
+    let start_scale = schedule.grow_start.min(1.0);
+    let mut scale: Vec<f64> = mobile
+        .iter()
+        .map(|&m| if m { start_scale } else { 1.0 })
+        .collect();
+    let mut r_now = radii(&scale);
+    let mut overlap: Vec<f64> = Vec::new();
+    let mut pressed = vec![0.0; n];
     let compute = |x: &[DVec3],
                    v: &[DVec3],
                    r_now: &[f64],
                    wall: f64,
                    list: &VerletList,
                    buffer: &mut Vec<PairForce>,
-                   force: &mut [DVec3]| {
+                   overlap: &mut Vec<f64>,
+                   force: &mut [DVec3],
+                   pressed: &mut [f64]| {
         buffer.resize(list.len(), PairForce::default());
-        let pair_overlap = buffer
+        overlap.resize(list.len(), 0.0);
+        buffer
             .par_iter_mut()
+            .zip(overlap.par_iter_mut())
             .zip(list.first.par_iter().zip(&list.second))
-            .map(|(slot, (&a, &b))| {
+            .for_each(|((slot, overlap), (&a, &b))| {
                 let (a, b) = (a as usize, b as usize);
                 let body = |k: usize| Body {
                     x: x[k],
@@ -220,14 +232,21 @@ pub fn pack(
                     None => PairForce::default(),
                 };
                 let s = r_now[a] + r_now[b];
-                (s - (x[b] - x[a]).length()) / s
-            })
-            .reduce(|| 0.0, f64::max);
-        let wall_overlap = force
+                *overlap = (s - (x[b] - x[a]).length()) / s;
+            });
+        let overlap = &overlap[..];
+        force
             .par_iter_mut()
+            .zip(pressed.par_iter_mut())
             .enumerate()
-            .map(|(k, f)| {
+            .map(|(k, (f, pressed))| {
                 *f = list.incidence.gather(k, buffer).0;
+                *pressed = list
+                    .incidence
+                    .row(k)
+                    .iter()
+                    .map(|e| overlap[(e >> 1) as usize])
+                    .fold(0.0, f64::max);
                 let d = x[k].length();
                 if inv_mass[k] > 0.0 && d > 0.0 && d + r_now[k] > wall {
                     let out = x[k] / d;
@@ -244,16 +263,14 @@ pub fn pack(
                 }
                 0.0
             })
-            .reduce(|| 0.0, f64::max);
-        (wall_overlap, pair_overlap)
+            .reduce(|| 0.0, f64::max)
     };
-    let rebuild = |x: &[DVec3], grown: f64, list: &mut VerletList, built_scale: &mut f64| {
-        let g = (grown + growth_lead).min(1.0);
-        let r_list = radii(g);
+    let rebuild = |x: &[DVec3], scale: &[f64], list: &mut VerletList, built: &mut Vec<f64>| {
+        *built = scale.iter().map(|g| (g + growth_lead).min(1.0)).collect();
+        let r_list = radii(built);
         *list = VerletList::build(x, &r_list, skin, |i, j| !mobile[i] && !mobile[j]);
-        *built_scale = g;
     };
-    rebuild(&x, grown, &mut list, &mut built_scale);
+    rebuild(&x, &scale, &mut list, &mut built_scale);
     rebuilds += 1;
     // The wall follows the schedule, but holds while it presses into the packing by more than
     // `HOLD` of the inflation: a jammed packing is not crushed; the caller trims what lies
@@ -261,8 +278,17 @@ pub fn pack(
     let hold = HOLD * p.inflation;
     let wall_rate = (schedule.wall_start - schedule.wall_end).max(0.0) / p.compress_steps as f64;
     let mut wall = schedule.wall_start;
-    let (mut wall_overlap, mut pair_overlap) =
-        compute(&x, &v, &r_now, wall, &list, &mut buffer, &mut force);
+    let mut wall_overlap = compute(
+        &x,
+        &v,
+        &r_now,
+        wall,
+        &list,
+        &mut buffer,
+        &mut overlap,
+        &mut force,
+        &mut pressed,
+    );
     let half = 0.5 * dt;
     while step < total {
         let tau = if step < p.compress_steps {
@@ -284,19 +310,37 @@ pub fn pack(
         if step.is_multiple_of(100) {
             progress(step, total);
         }
-        if step <= p.compress_steps && pair_overlap < GROW_HOLD * p.inflation {
-            grown = (grown + grow_rate).min(1.0);
+        if step <= p.compress_steps && grow_rate > 0.0 {
+            let limit = GROW_HOLD * p.inflation;
+            scale
+                .par_iter_mut()
+                .zip(&pressed)
+                .zip(mobile)
+                .for_each(|((g, &o), &m)| {
+                    if m && o < limit {
+                        *g = (*g + grow_rate).min(1.0);
+                    }
+                });
         }
-        if grown > built_scale || list.is_stale(&x) {
-            rebuild(&x, grown, &mut list, &mut built_scale);
+        if scale.iter().zip(&built_scale).any(|(g, b)| g > b) || list.is_stale(&x) {
+            rebuild(&x, &scale, &mut list, &mut built_scale);
             rebuilds += 1;
         }
-        r_now = radii(grown);
+        r_now = radii(&scale);
         if wall_overlap < hold {
             wall = (wall - wall_rate).max(schedule.wall_end);
         }
-        (wall_overlap, pair_overlap) =
-            compute(&x, &v, &r_now, wall, &list, &mut buffer, &mut force);
+        wall_overlap = compute(
+            &x,
+            &v,
+            &r_now,
+            wall,
+            &list,
+            &mut buffer,
+            &mut overlap,
+            &mut force,
+            &mut pressed,
+        );
         v.par_iter_mut()
             .zip(force.par_iter().zip(&inv_mass))
             .for_each(|(v, (f, &im))| {
@@ -332,7 +376,18 @@ pub fn pack(
         .fold(0.0, f64::max);
     Ok(Packed {
         wall,
-        grown,
+        grown: scale
+            .iter()
+            .zip(mobile)
+            .filter(|(_, m)| **m)
+            .map(|(g, _)| *g)
+            .fold(1.0, f64::min),
+        full_size: scale
+            .iter()
+            .zip(mobile)
+            .filter(|(g, m)| **m && **g >= 1.0)
+            .count() as f64
+            / n_mobile as f64,
         residual_kinetic: kinetic(&v) / k0,
         position: x,
         max_overlap,

@@ -64,6 +64,8 @@ pub struct Crystallites {
     /// Crystallites the sample's surface does not cut: every vertex of the grain inside the
     /// sphere.
     pub whole: usize,
+    /// Grain ids of the whole crystallites.
+    pub whole_ids: Vec<usize>,
     /// Mean elements of a whole crystallite.
     pub mean_elements: f64,
     /// Mean bonds with both ends in one whole crystallite.
@@ -106,6 +108,7 @@ impl Crystallites {
         Self {
             in_sample: elements.iter().filter(|e| **e > 0).count(),
             whole: whole.len(),
+            whole_ids: whole.clone(),
             mean_elements: mean(&elements),
             mean_bonds_inside: mean(&inside),
             bonds_per_element_inside: per(&inside),
