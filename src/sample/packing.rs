@@ -209,7 +209,8 @@ pub fn pack(
                    buffer: &mut Vec<PairForce>,
                    overlap: &mut Vec<f64>,
                    force: &mut [DVec3],
-                   pressed: &mut [f64]| {
+                   pressed: &mut [f64],
+                   growing: bool| {
         buffer.resize(list.len(), PairForce::default());
         overlap.resize(list.len(), 0.0);
         buffer
@@ -241,12 +242,14 @@ pub fn pack(
             .enumerate()
             .map(|(k, (f, pressed))| {
                 *f = list.incidence.gather(k, buffer).0;
-                *pressed = list
-                    .incidence
-                    .row(k)
-                    .iter()
-                    .map(|e| overlap[(e >> 1) as usize])
-                    .fold(0.0, f64::max);
+                if growing {
+                    *pressed = list
+                        .incidence
+                        .row(k)
+                        .iter()
+                        .map(|e| overlap[(e >> 1) as usize])
+                        .fold(0.0, f64::max);
+                }
                 let d = x[k].length();
                 if inv_mass[k] > 0.0 && d > 0.0 && d + r_now[k] > wall {
                     let out = x[k] / d;
@@ -288,6 +291,7 @@ pub fn pack(
         &mut overlap,
         &mut force,
         &mut pressed,
+        grow_rate > 0.0,
     );
     let half = 0.5 * dt;
     while step < total {
@@ -340,6 +344,7 @@ pub fn pack(
             &mut overlap,
             &mut force,
             &mut pressed,
+            grow_rate > 0.0 && step < p.compress_steps,
         );
         v.par_iter_mut()
             .zip(force.par_iter().zip(&inv_mass))
