@@ -197,6 +197,12 @@ fn multiphase_sample_has_crystallites_labels_and_no_overlaps() {
     );
     let crystallites = st.crystallites.as_ref().unwrap();
     assert!(crystallites.in_sample as u64 >= grains - 1);
+    // The matrix holds its share of the elements: 12-17% of the volume at the random packing's
+    // density against the crystal's 0.74 would give 9-13%; the thin gaps between grains stay
+    // empty, and seeds 3-5 give 5.9-9.1%. A matrix grown with one growth for all, stopped by
+    // the first pocket to jam, held 2.7%.
+    let share = s.phase.iter().filter(|p| **p == Phase::Amorphous).count() as f64 / s.len() as f64;
+    assert!(share > 0.04, "amorphous share of the elements {share}");
     check_stress_free(s);
 }
 
