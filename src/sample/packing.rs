@@ -390,7 +390,8 @@ pub fn pack(
         full_size: scale
             .iter()
             .zip(mobile)
-            .filter(|(g, m)| **m && **g >= 1.0)
+            // The growth adds a fixed increment; its sum reaches 1 only to rounding.
+            .filter(|(g, m)| **m && **g >= 1.0 - 1e-9)
             .count() as f64
             / n_mobile as f64,
         residual_kinetic: kinetic(&v) / k0,
