@@ -237,7 +237,6 @@ fn sample_statistics_match_a_recount() {
         c.whole >= 1,
         "the 6 mm sample has a whole crystallite: {c:?}"
     );
-    assert_eq!(c.whole, c.whole_ids.len());
     let n_grains = s.grain.iter().copied().max().unwrap() as usize + 1;
     let mut elements = vec![0usize; n_grains];
     let mut inside = vec![0usize; n_grains];

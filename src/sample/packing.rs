@@ -232,8 +232,10 @@ pub fn pack(
                     },
                     None => PairForce::default(),
                 };
-                let s = r_now[a] + r_now[b];
-                *overlap = (s - (x[b] - x[a]).length()) / s;
+                if growing {
+                    let s = r_now[a] + r_now[b];
+                    *overlap = (s - (x[b] - x[a]).length()) / s;
+                }
             });
         let overlap = &overlap[..];
         force
@@ -314,7 +316,8 @@ pub fn pack(
         if step.is_multiple_of(100) {
             progress(step, total);
         }
-        if step <= p.compress_steps && grow_rate > 0.0 {
+        let growing = step <= p.compress_steps && grow_rate > 0.0;
+        if growing {
             let limit = GROW_HOLD * p.inflation;
             scale
                 .par_iter_mut()
@@ -326,11 +329,14 @@ pub fn pack(
                     }
                 });
         }
-        if scale.iter().zip(&built_scale).any(|(g, b)| g > b) || list.is_stale(&x) {
+        // Only growth changes the radii; without it the list answers to the motion alone.
+        if (growing && scale.iter().zip(&built_scale).any(|(g, b)| g > b)) || list.is_stale(&x) {
             rebuild(&x, &scale, &mut list, &mut built_scale);
             rebuilds += 1;
         }
-        r_now = radii(&scale);
+        if growing {
+            r_now = radii(&scale);
+        }
         if wall_overlap < hold {
             wall = (wall - wall_rate).max(schedule.wall_end);
         }
