@@ -15,7 +15,7 @@ use shatter::output::{
 };
 use shatter::sample::{amorphous, io, multiphase, orientation::parse_orientation};
 
-use super::sample::{CrystallineArgs, load_params};
+use super::sample::{CrystallineArgs, VtkArgs, load_params};
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum Kind {
@@ -62,6 +62,8 @@ pub struct ImpactArgs {
     /// the initial and final states are always written.
     #[arg(long, allow_negative_numbers = true)]
     snapshot_every_us: Option<f64>,
+    #[command(flatten)]
+    vtk: VtkArgs,
     /// Output folder: new, empty, or an earlier impact run's (replaced whole).
     #[arg(long, short, default_value = "runs/impact")]
     out: PathBuf,
@@ -77,6 +79,7 @@ fn gcd(a: u64, b: u64) -> u64 {
 
 pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     let mut params = load_params(&a.generator.params)?;
+    a.vtk.apply(&mut params);
     if let Some(t) = a.max_time_us {
         anyhow::ensure!(
             t.is_finite() && t > 0.0,
@@ -163,7 +166,12 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     }
     write_params(&a.out, &impact.sim.params)?;
     let mut thermo = ThermoWriter::create(&a.out)?;
-    let mut vtk = VtkSeries::create(&a.out.join("vtk"), &sample, &impact.sim.particles.x)?;
+    let mut vtk = VtkSeries::create(
+        &a.out.join("vtk"),
+        &sample,
+        &impact.sim.particles.x,
+        params.output.vtk_encoding,
+    )?;
     let mut thermo_time = None;
 
     let bar = progress_bar(params.run.max_time_s);

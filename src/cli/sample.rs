@@ -4,13 +4,13 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use clap::{Args, Subcommand};
+use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use shatter::dem::Simulation;
 use shatter::output::VtkSeries;
 use shatter::output::folder::{self, FolderCommand};
-use shatter::params::Params;
+use shatter::params::{Params, VtkEncoding};
 use shatter::sample::stats::SampleStats;
 use shatter::sample::{
     Sample, amorphous, crystalline, io, multiphase, orientation::parse_orientation,
@@ -36,6 +36,8 @@ enum SampleKind {
 struct PackedCmd {
     #[command(flatten)]
     generator: PackedArgs,
+    #[command(flatten)]
+    vtk: VtkArgs,
     /// Output sample folder (particles.csv, bonds.csv, sample.json): new, empty, or an
     /// earlier sample's (replaced whole).
     #[arg(short, long)]
@@ -63,6 +65,8 @@ pub struct PackedArgs {
 struct CrystallineCmd {
     #[command(flatten)]
     generator: CrystallineArgs,
+    #[command(flatten)]
+    vtk: VtkArgs,
     /// Output sample folder (particles.csv, bonds.csv, and vtk/ for ParaView): new, empty, or
     /// an earlier sample's (replaced whole).
     #[arg(short, long)]
@@ -96,6 +100,35 @@ impl CrystallineArgs {
     }
 }
 
+/// `--vtk-encoding`, shared by the commands that write VTK snapshots.
+#[derive(Args, Clone, Debug)]
+pub struct VtkArgs {
+    /// Encoding of the VTK snapshots in vtk/: zlib-compressed binary or ASCII, the same values
+    /// either way (default: output.vtk_encoding of --params, itself "binary" by default).
+    #[arg(long, value_enum)]
+    vtk_encoding: Option<EncodingArg>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum EncodingArg {
+    /// Raw appended arrays, zlib compressed.
+    Binary,
+    /// Numbers as text.
+    Ascii,
+}
+
+impl VtkArgs {
+    /// Sets `params.output.vtk_encoding` from the option, if given.
+    pub fn apply(&self, params: &mut Params) {
+        if let Some(e) = self.vtk_encoding {
+            params.output.vtk_encoding = match e {
+                EncodingArg::Binary => VtkEncoding::Binary,
+                EncodingArg::Ascii => VtkEncoding::Ascii,
+            };
+        }
+    }
+}
+
 /// Loads the parameter file, or the defaults.
 pub fn load_params(path: &Option<PathBuf>) -> anyhow::Result<Params> {
     match path {
@@ -120,7 +153,8 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
     }
     let (sample, stats, out, params, grains) = match args.kind {
         SampleKind::Crystalline(c) => {
-            let params = load_params(&c.generator.params)?;
+            let mut params = load_params(&c.generator.params)?;
+            c.vtk.apply(&mut params);
             let started = std::time::Instant::now();
             let s = c.generator.generate(&params)?;
             let mut stats =
@@ -129,7 +163,8 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
             (s, stats, c.out, params, None)
         }
         SampleKind::Amorphous(c) => {
-            let params = load_params(&c.generator.params)?;
+            let mut params = load_params(&c.generator.params)?;
+            c.vtk.apply(&mut params);
             let bar = packing_bar();
             let (s, stats) = amorphous::amorphous_sphere_reporting(
                 c.generator.radius_mm * 1e-3,
@@ -144,7 +179,8 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
             (s, stats, c.out, params, None)
         }
         SampleKind::Multiphase(c) => {
-            let params = load_params(&c.generator.params)?;
+            let mut params = load_params(&c.generator.params)?;
+            c.vtk.apply(&mut params);
             let bar = packing_bar();
             let (s, stats, grains) = multiphase::multiphase_sphere_reporting(
                 c.generator.radius_mm * 1e-3,
@@ -171,7 +207,8 @@ pub fn run(args: SampleArgs) -> anyhow::Result<()> {
     io::write_sample(&sample, &out).context("writing the sample folder")?;
     stats.write(&out)?;
     // The sample at rest as a ParaView snapshot (zero stress, nothing broken).
-    VtkSeries::create(&out.join("vtk"), &sample, &sample.position)?.write(&sim)?;
+    let encoding = params.output.vtk_encoding;
+    VtkSeries::create(&out.join("vtk"), &sample, &sample.position, encoding)?.write(&sim)?;
     say!("{}\n-> {}", stats.describe(), out.display());
     Ok(())
 }

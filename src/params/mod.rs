@@ -1,8 +1,9 @@
 //! Typed simulation parameters. Defaults are the paper's Table I (SI units throughout).
 //!
 //! A TOML file may give any subset of the sections `[elements]`, `[beams]`, `[plate]`,
-//! `[interaction]` and `[run]`; the rest keep their defaults. Unknown keys are rejected by name,
-//! and [`Params::validate`] rejects impossible values, naming the key and the accepted range.
+//! `[interaction]`, `[run]` and `[output]`; the rest keep their defaults. Unknown keys are
+//! rejected by name, and [`Params::validate`] rejects impossible values, naming the key and the
+//! accepted range.
 //! Every run writes the fully resolved set (`params.toml`) next to its results.
 
 use std::path::Path;
@@ -13,9 +14,11 @@ use crate::{Error, Result};
 
 mod generator;
 mod materials;
+mod output;
 
 pub use generator::{GrainParams, PackingParams};
 pub use materials::{BeamOverride, BondMaterials};
+pub use output::{OutputParams, VtkEncoding};
 
 /// Spherical elements (paper Table I, "Spherical elements").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -190,6 +193,8 @@ pub struct Params {
     pub packing: PackingParams,
     /// Multiphase grain packing (sample generation, Appendix A).
     pub grains: GrainParams,
+    /// How the run's files are written (they change no result).
+    pub output: OutputParams,
 }
 
 impl Params {

@@ -1,7 +1,8 @@
 //! ParaView output: VTK XML snapshots of a simulation and their `.pvd` time series.
 //!
 //! Each snapshot `k` writes three `.vtu` files into the series folder (`OUT/vtk/`), all in m, s,
-//! N and Pa, tension positive:
+//! N and Pa, tension positive, in the run's `output.vtk_encoding` ([`xml`]: compressed binary
+//! or ASCII, the same values either way):
 //!
 //! - `particles_k.vtu`: one VTK_VERTEX cell per particle; point data `radius`, `phase`
 //!   (0 crystalline, 1 amorphous), `grain`, `fragment` (0 = largest), `velocity`,
@@ -35,7 +36,7 @@ use crate::dem::laws::beam::BreakMode;
 use crate::specimen::{Phase, Sample};
 use crate::{Error, Result};
 
-pub use xml::{CellKind, CollectionEntry, DataArray, Grid, Values, write_collection};
+pub use xml::{CellKind, CollectionEntry, DataArray, Grid, Values, VtkEncoding, write_collection};
 
 /// Name of the time-series file in the series folder.
 pub const SERIES_FILE: &str = "shatter.pvd";
@@ -52,12 +53,18 @@ pub struct VtkSeries {
     sample_bonds: Vec<(u32, u32)>,
     entries: Vec<CollectionEntry>,
     last_time: Option<f64>,
+    encoding: VtkEncoding,
 }
 
 impl VtkSeries {
-    /// A series in `dir` (created) for a simulation of `sample`; displacements are measured
-    /// from `initial` (the positions at t = 0).
-    pub fn create(dir: &Path, sample: &Sample, initial: &[DVec3]) -> Result<Self> {
+    /// A series in `dir` (created) for a simulation of `sample`, its `.vtu` files in
+    /// `encoding`; displacements are measured from `initial` (the positions at t = 0).
+    pub fn create(
+        dir: &Path,
+        sample: &Sample,
+        initial: &[DVec3],
+        encoding: VtkEncoding,
+    ) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -74,6 +81,7 @@ impl VtkSeries {
             sample_bonds: sample.bonds.iter().map(|b| (b.i, b.j)).collect(),
             entries: Vec::new(),
             last_time: None,
+            encoding,
         })
     }
 
@@ -102,7 +110,7 @@ impl VtkSeries {
         ];
         for (part, (name, grid)) in PARTS.iter().zip(grids).enumerate() {
             let file = format!("{name}_{k:06}.vtu");
-            grid.write(&self.dir.join(&file))?;
+            grid.write(&self.dir.join(&file), self.encoding)?;
             self.entries.push(CollectionEntry {
                 time: sim.time,
                 part,

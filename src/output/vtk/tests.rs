@@ -1,4 +1,5 @@
-//! Re-reads the written files with an independent reader (vtkio) and checks counts and fields.
+//! Re-reads the written files with an independent reader (vtkio) and checks counts and fields;
+//! the binary files must give this module's reader the ASCII files' values bit for bit.
 
 use glam::{DQuat, DVec3};
 use vtkio::model::{Attribute, Attributes, CellType, DataSet, Piece, UnstructuredGridPiece};
@@ -96,13 +97,17 @@ fn snapshots_round_trip_through_vtkio() {
     let mut imp =
         Impact::prepare(&sample, &p, ImpactSpeed::Velocity(50.0), DQuat::IDENTITY, 3).unwrap();
     let dir = tempfile::tempdir().unwrap();
+    let bin = tempfile::tempdir().unwrap();
     let x0 = imp.sim.particles.x.clone();
-    let mut series = VtkSeries::create(dir.path(), &sample, &x0).unwrap();
+    let mut series = VtkSeries::create(dir.path(), &sample, &x0, VtkEncoding::Ascii).unwrap();
+    let mut binary = VtkSeries::create(bin.path(), &sample, &x0, VtkEncoding::Binary).unwrap();
     series.write(&imp.sim).unwrap();
+    binary.write(&imp.sim).unwrap();
     for _ in 0..300 {
         imp.sim.step(BondEnergy::Skip);
     }
     series.write(&imp.sim).unwrap();
+    binary.write(&imp.sim).unwrap();
     let sim = &imp.sim;
     let n = sim.particles.len();
     assert!(!sim.breaks.is_empty(), "the test needs broken bonds");
@@ -309,4 +314,123 @@ fn snapshots_round_trip_through_vtkio() {
         own.scalars("circumferential_stress").unwrap(),
         get(&cd, "circumferential_stress")
     );
+
+    // The binary series: the same files and times, and every array's values bit for bit.
+    assert_eq!(
+        std::fs::read(dir.path().join(SERIES_FILE)).unwrap(),
+        std::fs::read(bin.path().join(SERIES_FILE)).unwrap()
+    );
+    for (e, ascii_path) in &entries {
+        let binary_path = bin.path().join(&e.file);
+        let text = std::fs::read(&binary_path).unwrap();
+        let marker = b"compressor=\"vtkZLibDataCompressor\"";
+        assert!(
+            text.windows(marker.len()).any(|w| w == marker),
+            "{}",
+            e.file
+        );
+        let (a, b) = (
+            read_vtu(ascii_path).unwrap(),
+            read_vtu(&binary_path).unwrap(),
+        );
+        assert_eq!(bits(&flat(&a.points)), bits(&flat(&b.points)), "{}", e.file);
+        assert_eq!(a.connectivity, b.connectivity, "{}", e.file);
+        let mut names: Vec<&String> = a.arrays.keys().collect();
+        names.sort();
+        let mut bnames: Vec<&String> = b.arrays.keys().collect();
+        bnames.sort();
+        assert_eq!(names, bnames, "{}", e.file);
+        for name in names {
+            let (ca, va) = &a.arrays[name];
+            let (cb, vb) = &b.arrays[name];
+            assert_eq!((ca, bits(va)), (cb, bits(vb)), "{} {name}", e.file);
+        }
+        if e.file.starts_with("bonds_000001") || e.file.starts_with("particles_000001") {
+            let (sa, sb) = (
+                std::fs::metadata(ascii_path).unwrap().len(),
+                std::fs::metadata(&binary_path).unwrap().len(),
+            );
+            assert!(2 * sb < sa, "{}: binary {sb} B, ascii {sa} B", e.file);
+        }
+    }
+}
+
+/// The bit patterns of `v` (so that -0.0 and 0.0 differ, and NaN equals itself).
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn compressed_arrays_have_vtk_block_headers_and_survive_edge_sizes() {
+    use super::xml::{BLOCK_BYTES, compress};
+    // Empty, one short block, exactly two blocks, and two and a bit.
+    for n in [0, 5, 2 * BLOCK_BYTES / 8, 2 * BLOCK_BYTES / 8 + 3] {
+        let values: Vec<f64> = (0..n).map(|k| (k as f64).sqrt() * -1e-7).collect();
+        let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let c = compress(&bytes);
+        let h = |k: usize| u64::from_le_bytes(c[8 * k..8 * k + 8].try_into().unwrap()) as usize;
+        let blocks = bytes.len().div_ceil(BLOCK_BYTES);
+        assert_eq!(
+            (h(0), h(1), h(2)),
+            (blocks, BLOCK_BYTES, bytes.len() % BLOCK_BYTES),
+            "{n} values"
+        );
+        let compressed: usize = (0..blocks).map(|k| h(3 + k)).sum();
+        assert_eq!(c.len(), 8 * (3 + blocks) + compressed, "{n} values");
+        // Through a file and this module's reader.
+        let grid = Grid {
+            points: vec![DVec3::ZERO; n],
+            kind: CellKind::Vertex,
+            connectivity: (0..n as u32).collect(),
+            point_data: vec![DataArray::scalars("v", values.clone())],
+            cell_data: Vec::new(),
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("g.vtu");
+        grid.write(&path, VtkEncoding::Binary).unwrap();
+        let back = read_vtu(&path).unwrap();
+        assert_eq!(
+            bits(back.scalars("v").unwrap()),
+            bits(&values),
+            "{n} values"
+        );
+        assert_eq!(back.connectivity, grid.connectivity);
+    }
+}
+
+#[test]
+fn damaged_binary_files_are_errors_not_panics() {
+    let n = 3000;
+    let grid = Grid {
+        points: (0..n).map(|k| DVec3::splat(k as f64)).collect(),
+        kind: CellKind::Vertex,
+        connectivity: (0..n as u32).collect(),
+        point_data: vec![DataArray::scalars(
+            "radius",
+            (0..n).map(|k| 1.0 / (k as f64 + 1.0)).collect(),
+        )],
+        cell_data: Vec::new(),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("g.vtu");
+    grid.write(&path, VtkEncoding::Binary).unwrap();
+    let good = std::fs::read(&path).unwrap();
+    let data = good.windows(2).position(|w| w == b"\n_").unwrap() + 2;
+    let cut = dir.path().join("cut.vtu");
+    // Cut inside the data, a header that claims too much, and a flipped compressed byte.
+    let mut cases = vec![good[..data + 100].to_vec()];
+    let mut big = good.clone();
+    big[data + 24..data + 32].copy_from_slice(&u64::MAX.to_le_bytes());
+    cases.push(big);
+    let mut flipped = good.clone();
+    flipped[data + 40] ^= 0xff;
+    cases.push(flipped);
+    for (k, bytes) in cases.into_iter().enumerate() {
+        std::fs::write(&cut, bytes).unwrap();
+        let err = read_vtu(&cut).expect_err("a damaged file").to_string();
+        assert!(
+            err.contains("cut.vtu") && err.contains("array"),
+            "case {k}: {err}"
+        );
+    }
 }

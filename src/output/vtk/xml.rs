@@ -1,14 +1,29 @@
-//! A small writer of VTK XML UnstructuredGrid (`.vtu`) and Collection (`.pvd`) files, ASCII
-//! encoded (readable by ParaView, VTK, meshio and vtkio; numbers in Rust's shortest round-trip
-//! exponent form, so values survive exactly).
+//! A small writer of VTK XML UnstructuredGrid (`.vtu`) and Collection (`.pvd`) files, readable by
+//! ParaView, VTK, meshio and vtkio, in one of two encodings ([`VtkEncoding`]):
+//!
+//! - ASCII: numbers in Rust's shortest round-trip exponent form, so values survive exactly;
+//! - binary: every array as raw little-endian bytes in the file's `<AppendedData
+//!   encoding="raw">`, zlib compressed in blocks of [`BLOCK_BYTES`] (`compressor=
+//!   "vtkZLibDataCompressor"`, `header_type="UInt64"`). Each array starts with the header
+//!   `[blocks, block size, size of the last partial block (0: none), compressed size of each
+//!   block]`, then the compressed blocks. The bytes are the values' own, so a reader gets the
+//!   ASCII file's values bit for bit.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+use flate2::Compression;
+use flate2::write::ZlibEncoder;
 use glam::DVec3;
+use rayon::prelude::*;
 
+pub use crate::params::VtkEncoding;
 use crate::{Error, Result};
+
+/// Uncompressed bytes per zlib block of a binary array. zlib's window is 32 KiB, so larger
+/// blocks gain little ratio; 256 KiB keeps the headers short and gives the threads work.
+pub const BLOCK_BYTES: usize = 1 << 18;
 
 /// Values of one data array.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,6 +32,8 @@ pub enum Values {
     F64(Vec<f64>),
     /// 32-bit integers.
     I32(Vec<i32>),
+    /// Bytes (cell types).
+    U8(Vec<u8>),
 }
 
 impl Values {
@@ -24,6 +41,7 @@ impl Values {
         match self {
             Values::F64(_) => "Float64",
             Values::I32(_) => "Int32",
+            Values::U8(_) => "UInt8",
         }
     }
 
@@ -31,6 +49,16 @@ impl Values {
         match self {
             Values::F64(v) => v.len(),
             Values::I32(v) => v.len(),
+            Values::U8(v) => v.len(),
+        }
+    }
+
+    /// The values as little-endian bytes, as VTK's `byte_order="LittleEndian"` stores them.
+    fn to_le_bytes(&self) -> Vec<u8> {
+        match self {
+            Values::F64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Values::I32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Values::U8(v) => v.clone(),
         }
     }
 }
@@ -113,8 +141,8 @@ impl Grid {
         self.connectivity.len() / self.points_per_cell()
     }
 
-    /// Writes the grid as a `.vtu` file.
-    pub fn write(&self, path: &Path) -> Result<()> {
+    /// Writes the grid as a `.vtu` file in `encoding`.
+    pub fn write(&self, path: &Path, encoding: VtkEncoding) -> Result<()> {
         let (np, nc) = (self.points.len(), self.n_cells());
         for (d, n, what) in self
             .point_data
@@ -133,17 +161,55 @@ impl Grid {
         }
         let file = File::create(path).map_err(|e| Error::io(path, e))?;
         let mut w = BufWriter::new(file);
-        self.write_to(&mut w)
+        self.write_to(&mut w, encoding)
             .and_then(|()| w.flush())
             .map_err(|e| Error::io(path, e))
     }
 
-    fn write_to(&self, w: &mut impl Write) -> std::io::Result<()> {
+    /// The points and cells as arrays: `Points`, then `connectivity`, `offsets`, `types`.
+    fn geometry(&self) -> (DataArray, [DataArray; 3]) {
+        let ppc = self.points_per_cell();
+        let conn = self.connectivity.iter().map(|&c| c as i32).collect();
+        let offsets = (1..=self.n_cells()).map(|k| (k * ppc) as i32).collect();
+        let types = vec![self.kind as u8; self.n_cells()];
+        (
+            DataArray::vectors("Points", &self.points),
+            [
+                DataArray::ints("connectivity", conn),
+                DataArray::ints("offsets", offsets),
+                DataArray::new("types", 1, Values::U8(types)),
+            ],
+        )
+    }
+
+    fn write_to(&self, w: &mut impl Write, encoding: VtkEncoding) -> std::io::Result<()> {
+        let (points, cells) = self.geometry();
+        let sections: [(&str, Vec<&DataArray>); 4] = [
+            ("PointData", self.point_data.iter().collect()),
+            ("CellData", self.cell_data.iter().collect()),
+            ("Points", vec![&points]),
+            ("Cells", cells.iter().collect()),
+        ];
+        // Binary: every array compressed first, so that the header can give its offset.
+        let blobs: Vec<Vec<u8>> = match encoding {
+            VtkEncoding::Ascii => Vec::new(),
+            VtkEncoding::Binary => sections
+                .iter()
+                .flat_map(|(_, arrays)| arrays)
+                .map(|d| compress(&d.values.to_le_bytes()))
+                .collect(),
+        };
         writeln!(w, r#"<?xml version="1.0"?>"#)?;
-        writeln!(
-            w,
-            r#"<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">"#
-        )?;
+        match encoding {
+            VtkEncoding::Ascii => writeln!(
+                w,
+                r#"<VTKFile type="UnstructuredGrid" version="0.1" byte_order="LittleEndian">"#
+            )?,
+            VtkEncoding::Binary => writeln!(
+                w,
+                r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64" compressor="vtkZLibDataCompressor">"#
+            )?,
+        }
         writeln!(w, "<UnstructuredGrid>")?;
         writeln!(
             w,
@@ -151,44 +217,73 @@ impl Grid {
             self.points.len(),
             self.n_cells()
         )?;
-        writeln!(w, "<PointData>")?;
-        for d in &self.point_data {
-            write_array(w, d)?;
+        let mut k = 0;
+        let mut offset = 0;
+        for (section, arrays) in &sections {
+            writeln!(w, "<{section}>")?;
+            for d in arrays {
+                let head = format!(
+                    r#"<DataArray type="{}" Name="{}" NumberOfComponents="{}""#,
+                    d.values.vtk_type(),
+                    d.name,
+                    d.components
+                );
+                match encoding {
+                    VtkEncoding::Ascii => {
+                        writeln!(w, r#"{head} format="ascii">"#)?;
+                        match &d.values {
+                            Values::F64(v) => write_lines(w, v, d.components)?,
+                            Values::I32(v) => write_lines(w, v, d.components)?,
+                            Values::U8(v) => write_lines(w, v, d.components)?,
+                        }
+                        writeln!(w, "</DataArray>")?;
+                    }
+                    VtkEncoding::Binary => {
+                        writeln!(w, r#"{head} format="appended" offset="{offset}"/>"#)?;
+                        offset += blobs[k].len();
+                    }
+                }
+                k += 1;
+            }
+            writeln!(w, "</{section}>")?;
         }
-        writeln!(w, "</PointData>\n<CellData>")?;
-        for d in &self.cell_data {
-            write_array(w, d)?;
+        writeln!(w, "</Piece>\n</UnstructuredGrid>")?;
+        if encoding == VtkEncoding::Binary {
+            // The data starts after the underscore; readers (meshio) want a newline before
+            // the closing tag.
+            w.write_all(b"<AppendedData encoding=\"raw\">\n_")?;
+            for b in &blobs {
+                w.write_all(b)?;
+            }
+            w.write_all(b"\n</AppendedData>\n")?;
         }
-        writeln!(w, "</CellData>\n<Points>")?;
-        write_array(w, &DataArray::vectors("Points", &self.points))?;
-        writeln!(w, "</Points>\n<Cells>")?;
-        let ppc = self.points_per_cell();
-        let conn = self.connectivity.iter().map(|&c| c as i32).collect();
-        write_array(w, &DataArray::ints("connectivity", conn))?;
-        let offsets = (1..=self.n_cells()).map(|k| (k * ppc) as i32).collect();
-        write_array(w, &DataArray::ints("offsets", offsets))?;
-        writeln!(w, r#"<DataArray type="UInt8" Name="types" format="ascii">"#)?;
-        write_lines(w, &vec![self.kind as i32; self.n_cells()], 1)?;
-        writeln!(
-            w,
-            "</DataArray>\n</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>"
-        )
+        writeln!(w, "</VTKFile>")
     }
 }
 
-fn write_array(w: &mut impl Write, d: &DataArray) -> std::io::Result<()> {
-    writeln!(
-        w,
-        r#"<DataArray type="{}" Name="{}" NumberOfComponents="{}" format="ascii">"#,
-        d.values.vtk_type(),
-        d.name,
-        d.components
-    )?;
-    match &d.values {
-        Values::F64(v) => write_lines(w, v, d.components)?,
-        Values::I32(v) => write_lines(w, v, d.components)?,
+/// One array's bytes as VTK's compressed binary form: the UInt64 header, then the zlib
+/// blocks (compressed in parallel; the result does not depend on the thread count).
+pub fn compress(bytes: &[u8]) -> Vec<u8> {
+    let blocks: Vec<Vec<u8>> = bytes
+        .par_chunks(BLOCK_BYTES)
+        .map(|chunk| {
+            let mut z = ZlibEncoder::new(Vec::new(), Compression::default());
+            // Writing to a Vec cannot fail.
+            z.write_all(chunk).expect("in-memory zlib");
+            z.finish().expect("in-memory zlib")
+        })
+        .collect();
+    let mut header = vec![
+        blocks.len() as u64,
+        BLOCK_BYTES as u64,
+        (bytes.len() % BLOCK_BYTES) as u64,
+    ];
+    header.extend(blocks.iter().map(|b| b.len() as u64));
+    let mut out: Vec<u8> = header.iter().flat_map(|h| h.to_le_bytes()).collect();
+    for b in blocks {
+        out.extend(b);
     }
-    writeln!(w, "</DataArray>")
+    out
 }
 
 /// Values one item per line; floats in exponent form.
@@ -216,6 +311,12 @@ impl VtkNumber for f64 {
 }
 
 impl VtkNumber for i32 {
+    fn put(&self, w: &mut impl Write) -> std::io::Result<()> {
+        write!(w, "{self}")
+    }
+}
+
+impl VtkNumber for u8 {
     fn put(&self, w: &mut impl Write) -> std::io::Result<()> {
         write!(w, "{self}")
     }
