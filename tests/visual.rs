@@ -40,7 +40,8 @@ fn pvd(path: &Path) -> Vec<(f64, String)> {
 }
 
 fn number_of_points(vtu: &Path) -> usize {
-    let text = std::fs::read_to_string(vtu).unwrap();
+    // The XML header is text in either encoding; binary data may follow it.
+    let text = String::from_utf8_lossy(&std::fs::read(vtu).unwrap()).into_owned();
     let s = text.find("NumberOfPoints=\"").unwrap() + 16;
     text[s..s + text[s..].find('"').unwrap()].parse().unwrap()
 }
@@ -96,8 +97,29 @@ fn impact_snapshots_render_and_report() {
     }
     ok(&["report", p(&out)]);
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
-    assert_eq!(html.matches("<img src=\"data:image/png;base64,").count(), 3);
+    // The three pictures of render and the report's own three figures.
+    assert_eq!(html.matches("<img src=\"data:image/png;base64,").count(), 6);
+    for f in [
+        "energy_budget.png",
+        "plate_force_broken_bonds.png",
+        "fragment_masses.png",
+    ] {
+        let bytes = std::fs::read(out.join("report").join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+    assert!(html.contains("<p class=\"headline\">A crystalline sample of radius 1.5 mm"));
     assert!(html.contains("largest_fragment_mass_fraction") && html.contains("[beams]"));
+    // A later run into the same folder replaces it whole, the report's files included.
+    ok(&[
+        "impact",
+        "--radius-mm",
+        "1",
+        "--max-time-us",
+        "1",
+        "-o",
+        p(&out),
+    ]);
+    assert!(!out.join("report").exists() && !out.join("report.html").exists());
 }
 
 #[test]
@@ -148,4 +170,89 @@ fn sample_is_written_for_paraview_and_renders() {
     assert!(dir.join("render/slab_phases.png").is_file());
     let (success, _, err) = run(&["report", p(&dir)]);
     assert!(!success && err.contains("neither a run folder"), "{err}");
+}
+
+#[test]
+fn vtk_encoding_is_chosen_by_flag_or_parameter_and_recorded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run_with = |name: &str, extra: &[&str]| {
+        let out = tmp.path().join(name);
+        let mut args = vec![
+            "impact",
+            "--radius-mm",
+            "1",
+            "--max-time-us",
+            "1",
+            "-o",
+            p(&out),
+        ];
+        args.extend(extra);
+        ok(&args);
+        let vtu = std::fs::read(out.join("vtk/bonds_000000.vtu")).unwrap();
+        let params = std::fs::read_to_string(out.join("params.toml")).unwrap();
+        (
+            out,
+            String::from_utf8_lossy(&vtu[..400]).into_owned(),
+            params,
+        )
+    };
+    let zlib = "compressor=\"vtkZLibDataCompressor\"";
+    // The default: compressed binary, recorded in the resolved parameters.
+    let (binary, head, params) = run_with("binary", &[]);
+    assert!(head.contains(zlib), "{head}");
+    assert!(
+        params.contains("[output]\nvtk_encoding = \"binary\""),
+        "{params}"
+    );
+    // The flag, and the parameter file (read back from the resolved set).
+    let (ascii, head, params) = run_with("ascii", &["--vtk-encoding", "ascii"]);
+    assert!(
+        !head.contains(zlib) && head.contains("format=\"ascii\""),
+        "{head}"
+    );
+    assert!(params.contains("vtk_encoding = \"ascii\""));
+    let resolved = ascii.join("params.toml");
+    let (_, head, _) = run_with("from_params", &["--params", p(&resolved)]);
+    assert!(head.contains("format=\"ascii\""), "{head}");
+    let (_, head, _) = run_with(
+        "flag_wins",
+        &["--params", p(&resolved), "--vtk-encoding", "binary"],
+    );
+    assert!(head.contains(zlib));
+    // render reads both alike.
+    for out in [&binary, &ascii] {
+        let printed = ok(&["render", p(out)]);
+        assert!(printed.contains("t = 1.00 us"), "{printed}");
+    }
+    let a = std::fs::read(ascii.join("render/slab_phases.png")).unwrap();
+    let b = std::fs::read(binary.join("render/slab_phases.png")).unwrap();
+    assert_eq!(
+        a, b,
+        "the same snapshot draws the same picture from either encoding"
+    );
+    // A sample folder follows the flag too.
+    let s = tmp.path().join("sample");
+    ok(&[
+        "sample",
+        "crystalline",
+        "--radius-mm",
+        "1",
+        "--vtk-encoding",
+        "ascii",
+        "-o",
+        p(&s),
+    ]);
+    let head = std::fs::read_to_string(s.join("vtk/particles_000000.vtu")).unwrap();
+    assert!(head.contains("format=\"ascii\""));
+    // Unknown values are refused, by the flag and by the parameter file.
+    let s = tmp.path().join("refused");
+    let (success, _, err) = run(&["impact", "--vtk-encoding", "base64", "-o", p(&s)]);
+    assert!(
+        !success && err.contains("base64") && err.contains("ascii"),
+        "{err}"
+    );
+    let bad = tmp.path().join("bad.toml");
+    std::fs::write(&bad, "[output]\nvtk_encoding = \"hdf5\"\n").unwrap();
+    let (success, _, err) = run(&["impact", "--params", p(&bad), "-o", p(&s)]);
+    assert!(!success && err.contains("output.vtk_encoding"), "{err}");
 }

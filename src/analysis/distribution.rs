@@ -97,12 +97,25 @@ pub fn mass_distribution(
     energy_j: f64,
     single_element_mass: f64,
 ) -> Option<MassDistribution> {
-    let masses: Vec<f64> = runs
+    let masses = runs
         .iter()
-        .flat_map(|r| r.fragment_mass_fractions.iter().copied())
+        .flat_map(|r| r.fragment_mass_fractions.iter().copied());
+    mass_histogram(masses, runs.len(), energy_j, single_element_mass)
+}
+
+/// F(m) of the fragment masses `masses` (m / M; non-finite and non-positive ones are left out)
+/// of `realizations` runs at one energy; `None` without realizations or fragments.
+pub fn mass_histogram(
+    masses: impl IntoIterator<Item = f64>,
+    realizations: usize,
+    energy_j: f64,
+    single_element_mass: f64,
+) -> Option<MassDistribution> {
+    let masses: Vec<f64> = masses
+        .into_iter()
         .filter(|m| m.is_finite() && *m > 0.0)
         .collect();
-    if runs.is_empty() || masses.is_empty() {
+    if realizations == 0 || masses.is_empty() {
         return None;
     }
     let k_lo = masses.iter().map(|&m| bin_index(m)).min()?;
@@ -111,7 +124,7 @@ pub fn mass_distribution(
     for &m in &masses {
         counts[(bin_index(m) - k_lo) as usize] += 1;
     }
-    let n = runs.len() as f64;
+    let n = realizations as f64;
     let bins = counts
         .iter()
         .enumerate()
@@ -131,7 +144,7 @@ pub fn mass_distribution(
         .collect();
     Some(MassDistribution {
         energy_j,
-        realizations: runs.len(),
+        realizations,
         fragments: masses.len(),
         single_element_mass,
         bins_per_decade: BINS_PER_DECADE,

@@ -63,6 +63,7 @@ impl FolderCommand {
                 "summary.json.partial",
                 "vtk",
                 "render",
+                "report",
                 "report.html",
             ],
             FolderCommand::Sample => &[

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Browser check of `shatter report`: a small run is rendered and reported, and the page is opened
-# in headless Chromium (Debian's `chromium`, installed if missing).
+# Browser check of `shatter report`: a small run is rendered and reported, a tiny campaign is
+# analysed and reported, and both pages are opened in headless Chromium (Debian's `chromium`,
+# installed if missing).
 #
 # Method:
-# 1. `chromium --headless --screenshot` renders report.html to target/browser-check/report.png.
+# 1. `chromium --headless --screenshot` renders each page to target/browser-check/report.png and
+#    campaign.png.
 # 2. A copy of the page gets a probe script: one at the top of <head> records every error event
 #    (script errors, and resource load errors, caught in the capture phase) and every
 #    console.error call; one at the end of <body> waits for the load event and writes
@@ -32,7 +34,18 @@ shatter=(cargo run --release --quiet --)
     -o "$out/run" >/dev/null
 "${shatter[@]}" render "$out/run" --time-us 4 >/dev/null
 "${shatter[@]}" report "$out/run" >/dev/null
-report="$out/run/report.html"
+# Two energies x two realizations of the same small ball: enough for K_c and every figure.
+cat >"$out/campaign.toml" <<'TOML'
+seed = 1
+realizations = 2
+max_time_us = 15
+[[samples]]
+kind = "crystalline"
+radius_mm = 1.5
+energies_j = [0.05, 0.2, 0.4]
+TOML
+"${shatter[@]}" campaign "$out/campaign.toml" --out "$out/campaign" >/dev/null 2>&1
+"${shatter[@]}" report "$out/campaign" >/dev/null
 
 browser=(chromium --headless --no-sandbox --disable-gpu --no-first-run --hide-scrollbars
     --disable-extensions --allow-file-access-from-files --user-data-dir="$out/profile")
@@ -77,23 +90,34 @@ if [[ "$bad" != "SHATTER-CHECK images=1 broken=1 errors="[1-9]* ]] || ! grep -q 
     exit 1
 fi
 
-# The report.
-timeout 120 "${browser[@]}" --window-size=1280,4000 --screenshot="$out/report.png" \
-    "file://$report" 2>"$out/screenshot.log"
-test -s "$out/report.png" || { echo "browser check: no screenshot" >&2; exit 1; }
-probe "$report" "$out/report_probe.html"
-got=$(marker "$out/report_probe.html" "$out/report.log")
-echo "browser check, report: $got"
-n_png=$(find "$out/run/render" -name '*.png' | wc -l)
+# Each page: a screenshot, then every image loaded and no error. A run report holds the pictures
+# of render/ and its own figures in report/; a campaign report the figures of analysis/.
 status=0
-if [[ "$got" != "SHATTER-CHECK images=$n_png broken=0 errors=0" ]]; then
-    echo "browser check: expected $n_png loaded images and no error" >&2
+check_page() { # name, page, expected image count
+    timeout 120 "${browser[@]}" --window-size=1280,4000 --screenshot="$out/$1.png" \
+        "file://$2" 2>"$out/$1-screenshot.log"
+    test -s "$out/$1.png" || { echo "browser check: no screenshot of $1" >&2; status=1; return; }
+    probe "$2" "$out/$1_probe.html"
+    local got
+    got=$(marker "$out/$1_probe.html" "$out/$1.log")
+    echo "browser check, $1: $got"
+    if [[ "$got" != "SHATTER-CHECK images=$3 broken=0 errors=0" ]]; then
+        echo "browser check: expected $3 loaded images and no error in $1" >&2
+        status=1
+    fi
+    if grep CONSOLE "$out/$1.log"; then
+        echo "browser check: console messages from $1 (above)" >&2
+        status=1
+    fi
+}
+n_run=$(find "$out/run/render" "$out/run/report" -name '*.png' | wc -l)
+n_campaign=$(find "$out/campaign/analysis" -name '*.png' | wc -l)
+if [[ $n_run -lt 6 || $n_campaign -lt 5 ]]; then
+    echo "browser check: expected 3 pictures and 3 figures of the run and 5 or more campaign figures; found $n_run and $n_campaign" >&2
     status=1
 fi
-if grep CONSOLE "$out/report.log"; then
-    echo "browser check: console messages from the report (above)" >&2
-    status=1
-fi
-echo "browser check: screenshot $out/report.png, $(( $(date +%s) - start )) s"
+check_page report "$out/run/report.html" "$n_run"
+check_page campaign "$out/campaign/report.html" "$n_campaign"
+echo "browser check: screenshots $out/report.png and campaign.png, $(( $(date +%s) - start )) s"
 if [[ $status -eq 0 ]]; then echo "browser check: passed"; else echo "browser check: FAILED"; fi
 exit $status

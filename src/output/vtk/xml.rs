@@ -25,6 +25,10 @@ use crate::{Error, Result};
 /// blocks gain little ratio; 256 KiB keeps the headers short and gives the threads work.
 pub const BLOCK_BYTES: usize = 1 << 18;
 
+/// zlib level 1. On a paper-size snapshot, whose bytes are mostly float mantissas, level 6
+/// gives files 0.3% smaller in 1.3 to 2.4 times the time, and level 9 none smaller.
+const LEVEL: Compression = Compression::fast();
+
 /// Values of one data array.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Values {
@@ -267,7 +271,7 @@ pub fn compress(bytes: &[u8]) -> Vec<u8> {
     let blocks: Vec<Vec<u8>> = bytes
         .par_chunks(BLOCK_BYTES)
         .map(|chunk| {
-            let mut z = ZlibEncoder::new(Vec::new(), Compression::default());
+            let mut z = ZlibEncoder::new(Vec::new(), LEVEL);
             // Writing to a Vec cannot fail.
             z.write_all(chunk).expect("in-memory zlib");
             z.finish().expect("in-memory zlib")
