@@ -39,12 +39,25 @@ fn pvd(path: &Path) -> Vec<(f64, String)> {
         .collect()
 }
 
-fn number_of_points(vtu: &Path) -> usize {
+/// An attribute of the `Piece` of a .vtu file (NumberOfPoints, NumberOfCells).
+fn piece_count(vtu: &Path, key: &str) -> usize {
     // The XML header is text in either encoding; binary data may follow it.
     let text = String::from_utf8_lossy(&std::fs::read(vtu).unwrap()).into_owned();
-    let s = text.find("NumberOfPoints=\"").unwrap() + 16;
+    let key = format!("{key}=\"");
+    let s = text.find(&key).unwrap() + key.len();
     text[s..s + text[s..].find('"').unwrap()].parse().unwrap()
 }
+
+fn number_of_points(vtu: &Path) -> usize {
+    piece_count(vtu, "NumberOfPoints")
+}
+
+/// The disk budget the README states for a compressed binary snapshot: at most this many bytes
+/// per element, per intact bond and per broken bond, and per file for its XML.
+const BYTES_PER_ELEMENT: usize = 200;
+const BYTES_PER_BOND: usize = 40;
+const BYTES_PER_BROKEN_BOND: usize = 42;
+const BYTES_PER_HEADER: usize = 2048;
 
 #[test]
 fn impact_snapshots_render_and_report() {
@@ -76,6 +89,25 @@ fn impact_snapshots_render_and_report() {
     for (_, f) in &entries {
         assert!(out.join("vtk").join(f).is_file(), "{f}");
     }
+    // The last snapshot, with stress and broken bonds, keeps within the README's budget.
+    let vtk = out.join("vtk");
+    let size = |f: &str| std::fs::metadata(vtk.join(f)).unwrap().len() as usize;
+    let elements = piece_count(&vtk.join("particles_000003.vtu"), "NumberOfPoints");
+    let bonds = piece_count(&vtk.join("bonds_000003.vtu"), "NumberOfCells");
+    let broken = piece_count(&vtk.join("broken_000003.vtu"), "NumberOfCells");
+    assert!(
+        broken > 0,
+        "the budget is checked on a snapshot with broken bonds"
+    );
+    let bytes = size("particles_000003.vtu") + size("bonds_000003.vtu") + size("broken_000003.vtu");
+    let budget = 3 * BYTES_PER_HEADER
+        + BYTES_PER_ELEMENT * elements
+        + BYTES_PER_BOND * bonds
+        + BYTES_PER_BROKEN_BOND * broken;
+    assert!(
+        bytes <= budget,
+        "{bytes} B for {elements} elements, {bonds} bonds, {broken} broken; budget {budget} B"
+    );
     // thermo.csv keeps its own interval (every 30 steps, 0.3 us) and the final row.
     let thermo = std::fs::read_to_string(out.join("thermo.csv")).unwrap();
     let t: Vec<f64> = thermo

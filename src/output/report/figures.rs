@@ -378,11 +378,10 @@ fn pulse_window(time: &[f64], force: &[f64]) -> Option<Range<f64>> {
     let last = time
         .iter()
         .zip(force)
-        .filter(|(_, f)| **f > PULSE_END * peak)
-        .map(|(t, _)| *t)
-        .last()?;
+        .rfind(|(_, f)| **f > PULSE_END * peak)
+        .map(|(t, _)| *t)?;
     let end = time.last().copied()?;
-    (peak > 0.0 && last > 0.0 && 1.25 * last < 0.6 * end).then(|| 0.0..1.25 * last)
+    (peak > 0.0 && last > 0.0 && 1.25 * last < 0.6 * end).then_some(0.0..1.25 * last)
 }
 
 /// F(m) of one run's fragment masses (m / M) on the analysis' bins; `None` without fragments.
