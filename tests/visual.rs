@@ -59,6 +59,21 @@ const BYTES_PER_BOND: usize = 40;
 const BYTES_PER_BROKEN_BOND: usize = 42;
 const BYTES_PER_HEADER: usize = 2048;
 
+/// A 1 mm ball for 1 us into `out`, with `extra` options.
+fn short_impact(out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "impact",
+        "--radius-mm",
+        "1",
+        "--max-time-us",
+        "1",
+        "-o",
+        p(out),
+    ];
+    args.extend(extra);
+    ok(&args);
+}
+
 #[test]
 fn impact_snapshots_render_and_report() {
     let tmp = tempfile::tempdir().unwrap();
@@ -142,15 +157,7 @@ fn impact_snapshots_render_and_report() {
     assert!(html.contains("<p class=\"headline\">A crystalline sample of radius 1.5 mm"));
     assert!(html.contains("largest_fragment_mass_fraction") && html.contains("[beams]"));
     // A later run into the same folder replaces it whole, the report's files included.
-    ok(&[
-        "impact",
-        "--radius-mm",
-        "1",
-        "--max-time-us",
-        "1",
-        "-o",
-        p(&out),
-    ]);
+    short_impact(&out, &[]);
     assert!(!out.join("report").exists() && !out.join("report.html").exists());
 }
 
@@ -209,17 +216,7 @@ fn vtk_encoding_is_chosen_by_flag_or_parameter_and_recorded() {
     let tmp = tempfile::tempdir().unwrap();
     let run_with = |name: &str, extra: &[&str]| {
         let out = tmp.path().join(name);
-        let mut args = vec![
-            "impact",
-            "--radius-mm",
-            "1",
-            "--max-time-us",
-            "1",
-            "-o",
-            p(&out),
-        ];
-        args.extend(extra);
-        ok(&args);
+        short_impact(&out, extra);
         let vtu = std::fs::read(out.join("vtk/bonds_000000.vtu")).unwrap();
         let params = std::fs::read_to_string(out.join("params.toml")).unwrap();
         (

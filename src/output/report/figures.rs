@@ -8,6 +8,7 @@ use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::analysis::distribution::{MassDistribution, mass_histogram};
@@ -166,6 +167,29 @@ where
         .map_err(|e| e.to_string())
 }
 
+type TimeChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart against time on `area`: `x` (μs) and `y` ranges, axis descriptions (an empty `x`
+/// one leaves the time axis unlabelled), the y tick labels; caption and axes drawn.
+fn time_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    (x, y): (Range<f64>, Range<f64>),
+    (x_desc, y_desc): (&str, &str),
+    y_ticks: &dyn Fn(&f64) -> String,
+) -> std::result::Result<TimeChart<'a, DB>, String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, CAPTION_PX))
+        .margin(12)
+        .margin_right(40)
+        .x_label_area_size(if x_desc.is_empty() { 30 } else { 50 })
+        .y_label_area_size(90)
+        .build_cartesian_2d(x.clone(), y)
+        .map_err(|e| e.to_string())?;
+    mesh(&mut chart, x_desc, y_desc, &ticks(&x), y_ticks)?;
+    Ok(chart)
+}
+
 /// Draws a legend of lines in the column `area`, top down.
 fn side_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -241,14 +265,8 @@ pub fn energy_budget(t: &Columns, path: &Path) -> Result<()> {
                     x_desc: &str|
          -> std::result::Result<(), String> {
             let y = from_zero(shown.iter().flat_map(|(v, _, _)| v.iter().copied()));
-            let mut chart = ChartBuilder::on(area)
-                .caption(caption, (FONT, CAPTION_PX))
-                .margin(12)
-                .x_label_area_size(if x_desc.is_empty() { 30 } else { 50 })
-                .y_label_area_size(90)
-                .build_cartesian_2d(x.clone(), y.clone())
-                .map_err(|e| e.to_string())?;
-            mesh(&mut chart, x_desc, "Energy (J)", &ticks(&x), &ticks(&y))?;
+            let axes = (x_desc, "Energy (J)");
+            let mut chart = time_chart(area, caption, (x.clone(), y.clone()), axes, &ticks(&y))?;
             for (values, label, color) in shown {
                 let pts = time.iter().copied().zip(values.iter().copied());
                 if *label == "total" {
@@ -295,28 +313,13 @@ pub fn force_and_breaks(t: &Columns, n_bonds: Option<u64>, path: &Path) -> Resul
         let red = RGBColor(210, 40, 40);
         let y = from_zero(force.iter().copied());
         let pulse = pulse_window(&time, force).unwrap_or(x.clone());
-        let mut chart = ChartBuilder::on(&top)
-            .caption(
-                if pulse.end < x.end {
-                    "Plate force pulse"
-                } else {
-                    "Plate force"
-                },
-                (FONT, CAPTION_PX),
-            )
-            .margin(12)
-            .margin_right(40)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
-            .build_cartesian_2d(pulse.clone(), y.clone())
-            .map_err(|e| e.to_string())?;
-        mesh(
-            &mut chart,
-            "Time t (μs)",
-            "Plate force (N)",
-            &ticks(&pulse),
-            &ticks(&y),
-        )?;
+        let caption = if pulse.end < x.end {
+            "Plate force pulse"
+        } else {
+            "Plate force"
+        };
+        let axes = ("Time t (μs)", "Plate force (N)");
+        let mut chart = time_chart(&top, caption, (pulse, y.clone()), axes, &ticks(&y))?;
         chart
             .draw_series(LineSeries::new(
                 time.iter().copied().zip(force.iter().copied()),
@@ -325,20 +328,14 @@ pub fn force_and_breaks(t: &Columns, n_bonds: Option<u64>, path: &Path) -> Resul
             .map_err(|e| e.to_string())?;
 
         let y = from_zero(broken.iter().copied());
-        let mut chart = ChartBuilder::on(&bottom)
-            .caption("Broken bonds", (FONT, CAPTION_PX))
-            .margin(12)
-            .margin_right(40)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
-            .build_cartesian_2d(x.clone(), y.clone())
-            .map_err(|e| e.to_string())?;
-        mesh(
-            &mut chart,
-            "Time t (μs)",
+        let axes = ("Time t (μs)", "Broken bonds");
+        let whole = |v: &f64| format!("{v:.0}");
+        let mut chart = time_chart(
+            &bottom,
             "Broken bonds",
-            &ticks(&x),
-            &|v| format!("{v:.0}"),
+            (x.clone(), y.clone()),
+            axes,
+            &whole,
         )?;
         chart
             .draw_series(LineSeries::new(

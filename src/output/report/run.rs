@@ -315,29 +315,25 @@ fn physics_table(s: &Summary<'_>, quiet: Option<f64>) -> String {
         "max_time" => "max_time: the time limit".to_string(),
         other => escape(other),
     });
+    // A row of the float or the count under `key`, named by it.
+    let num = |q: &str, key: &str, f: &dyn Fn(f64) -> String| row(q, s.float(key).map(f), key);
+    let count = |q: &str, key: &str| row(q, s.uint(key).map(int), key);
     let groups = [
         (
             "Sample and impact",
             vec![
                 row("Sample", s.text("sample").map(|t| escape(&t)), "sample"),
-                row("Elements", s.uint("n_particles").map(int), "n_particles"),
-                row("Bonds", s.uint("n_bonds").map(int), "n_bonds"),
-                row(
-                    "Sample mass M",
-                    s.float("mass_kg").map(|m| format!("{} g", sig(m * 1e3, 3))),
-                    "mass_kg",
-                ),
-                row(
-                    "Collision energy K",
-                    k.map(|k| format!("{} J", sig(k, 3))),
-                    "energy_j",
-                ),
-                row(
-                    "Impact speed v",
-                    s.float("velocity_m_s")
-                        .map(|v| format!("{} m/s", sig(v, 3))),
-                    "velocity_m_s",
-                ),
+                count("Elements", "n_particles"),
+                count("Bonds", "n_bonds"),
+                num("Sample mass M", "mass_kg", &|m| {
+                    format!("{} g", sig(m * 1e3, 3))
+                }),
+                num("Collision energy K", "energy_j", &|k| {
+                    format!("{} J", sig(k, 3))
+                }),
+                num("Impact speed v", "velocity_m_s", &|v| {
+                    format!("{} m/s", sig(v, 3))
+                }),
                 row(
                     "Orientation (about x, y, z)",
                     s.text("orientation_deg")
@@ -354,17 +350,17 @@ fn physics_table(s: &Summary<'_>, quiet: Option<f64>) -> String {
         (
             "Fragmentation",
             vec![
-                row(
+                num(
                     "Largest fragment m<sub>1st</sub>/M",
-                    s.float("largest_fragment_mass_fraction").map(|m| sig(m, 3)),
                     "largest_fragment_mass_fraction",
+                    &|m| sig(m, 3),
                 ),
-                row(
+                num(
                     "m<sub>21</sub> (m<sub>2</sub>/m<sub>1</sub> of the others)",
-                    s.float("m21").map(|m| sig(m, 3)),
                     "m21",
+                    &|m| sig(m, 3),
                 ),
-                row("Fragments", s.uint("n_fragments").map(int), "n_fragments"),
+                count("Fragments", "n_fragments"),
                 row(
                     "Broken bonds",
                     s.uint("broken_bonds")
@@ -379,41 +375,21 @@ fn physics_table(s: &Summary<'_>, quiet: Option<f64>) -> String {
         (
             "Energy",
             vec![
-                row(
-                    "Lost to broken bonds",
-                    s.float("fracture_loss_j").map(of_k),
-                    "fracture_loss_j",
-                ),
-                row(
-                    "Lost to damping and friction",
-                    s.float("damping_loss_j").map(of_k),
-                    "damping_loss_j",
-                ),
-                row(
+                num("Lost to broken bonds", "fracture_loss_j", &of_k),
+                num("Lost to damping and friction", "damping_loss_j", &of_k),
+                num(
                     "Energy balance error |E(end) − E(0)| / E(0)",
-                    s.float("energy_balance_error").map(|e| sig(e, 2)),
                     "energy_balance_error",
+                    &|e| sig(e, 2),
                 ),
             ],
         ),
         (
             "Time",
             vec![
-                row(
-                    "First contact",
-                    s.float("first_contact_s").map(|t| us(t, 3)),
-                    "first_contact_s",
-                ),
-                row(
-                    "Last break",
-                    s.float("last_break_s").map(|t| us(t, 4)),
-                    "last_break_s",
-                ),
-                row(
-                    "Simulated time",
-                    s.float("simulated_time_s").map(|t| us(t, 4)),
-                    "simulated_time_s",
-                ),
+                num("First contact", "first_contact_s", &|t| us(t, 3)),
+                num("Last break", "last_break_s", &|t| us(t, 4)),
+                num("Simulated time", "simulated_time_s", &|t| us(t, 4)),
                 row("End", end_reason, "end_reason"),
             ],
         ),
