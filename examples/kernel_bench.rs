@@ -37,7 +37,14 @@ fn main() {
     let (contact, _) = sim.contact_coefficients();
     let stage = BondStage {
         sum_energy: flag("energy"),
-        ..BondStage::new(&sim.particles, &sim.bonds, contact, &params, 1e-8)
+        ..BondStage::new(
+            &sim.particles,
+            &sim.bonds,
+            contact,
+            &params,
+            1e-8,
+            sim.isa(),
+        )
     };
     let n = sim.bonds.len();
 

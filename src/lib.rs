@@ -11,6 +11,7 @@ pub mod campaign;
 pub mod dem;
 pub mod error;
 pub mod impact;
+pub mod isa;
 pub mod output;
 pub mod params;
 pub mod plot;

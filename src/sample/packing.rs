@@ -37,6 +37,7 @@ use super::sphere_mass;
 use crate::dem::kernels::incidence::{PairForce, PairGather};
 use crate::dem::laws::hertz::{Body, ContactCoefficients, hertz_contact};
 use crate::dem::laws::plate::plate_contact;
+use crate::isa::Isa;
 use crate::params::Params;
 use crate::spatial::VerletList;
 use crate::{Error, Result};
@@ -187,6 +188,7 @@ pub fn pack(
     let radii =
         |scale: &[f64]| -> Vec<f64> { r_inf.iter().zip(scale).map(|(r, g)| r * g).collect() };
 
+    let isa = Isa::detect();
     let mut list = VerletList::default();
     let mut built_scale = vec![f64::NEG_INFINITY; n];
     let mut rebuilds = 0;
@@ -273,7 +275,7 @@ pub fn pack(
     let rebuild = |x: &[DVec3], scale: &[f64], list: &mut VerletList, built: &mut Vec<f64>| {
         *built = scale.iter().map(|g| (g + growth_lead).min(1.0)).collect();
         let r_list = radii(built);
-        *list = VerletList::build(x, &r_list, skin, |i, j| !mobile[i] && !mobile[j]);
+        *list = VerletList::build(x, &r_list, skin, |i, j| !mobile[i] && !mobile[j], isa);
     };
     rebuild(&x, &scale, &mut list, &mut built_scale);
     rebuilds += 1;

@@ -5,6 +5,7 @@ use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 
 use super::near_scan::{CellRuns, NearScan};
+use crate::isa::Isa;
 
 /// A uniform grid of cubic cells holding particle indices, sorted by cell.
 ///
@@ -243,16 +244,16 @@ impl CellGrid {
         points: &[DVec3],
         accept: impl Fn(usize, usize, f64) -> bool + Sync,
     ) -> Vec<(u32, u32)> {
-        self.pairs_with(points, accept, true)
+        self.pairs_with(points, accept, Isa::detect())
     }
 
-    /// [`Self::pairs`], with the distance tests in AVX2 vectors where `simd` and the CPU has
-    /// AVX2, else one candidate at a time (the same tests, so the same pairs).
-    pub(super) fn pairs_with(
+    /// [`Self::pairs`], with the distance tests in AVX2 vectors where `isa` has AVX2, else one
+    /// candidate at a time (the same tests, so the same pairs).
+    pub fn pairs_with(
         &self,
         points: &[DVec3],
         accept: impl Fn(usize, usize, f64) -> bool + Sync,
-        simd: bool,
+        isa: Isa,
     ) -> Vec<(u32, u32)> {
         /// Occupied cells per parallel work unit (at least this many points; cells are never
         /// split).
@@ -265,7 +266,7 @@ impl CellGrid {
             .par_iter()
             .map(|&p| points[p as usize])
             .collect();
-        let scan = NearScan::new(&sorted, self.cell * self.cell, simd);
+        let scan = NearScan::new(&sorted, self.cell * self.cell, isa);
         let occ = &self.occupied;
         // Work units of whole cells, about CHUNK points each.
         let mut units = vec![0usize];

@@ -4,6 +4,8 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::isa::{Isa, Level};
+
 /// The candidates of one cell's points in [`CellGrid::pairs`]: point e of `own` meets the
 /// cell's later points up to `tail_end`, then the points of each run of `others`.
 pub(super) struct CellRuns<'r> {
@@ -41,16 +43,8 @@ impl<'a> NearScan<'a> {
     /// Candidates per vector test.
     pub(super) const LANES: usize = 4;
 
-    pub(super) fn new(sorted: &'a [DVec3], cut2: f64, simd: bool) -> Self {
-        #[cfg(target_arch = "x86_64")]
-        let simd = simd
-            && std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("popcnt");
-        #[cfg(not(target_arch = "x86_64"))]
-        let simd = {
-            let _ = simd;
-            false
-        };
+    pub(super) fn new(sorted: &'a [DVec3], cut2: f64, isa: Isa) -> Self {
+        let simd = isa.level() >= Level::Avx2;
         let axis = |c: usize| -> Vec<f64> {
             if !simd {
                 return Vec::new();
@@ -76,7 +70,8 @@ impl<'a> NearScan<'a> {
         let count = if self.axes[0].is_empty() {
             self.cell_one_by_one(runs, near)
         } else {
-            // SAFETY: `axes` is filled only when the CPU has AVX2 and POPCNT (`new`).
+            // SAFETY: `axes` is filled only for an Isa with AVX2 and POPCNT (`new`), which the CPU
+            // has (crate::isa).
             unsafe { self.cell_avx2(runs, near) }
         };
         #[cfg(not(target_arch = "x86_64"))]

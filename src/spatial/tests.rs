@@ -2,6 +2,7 @@
 
 use super::cells::*;
 use super::verlet::*;
+use crate::isa::Isa;
 use glam::DVec3;
 
 fn radius_of(n: usize) -> Vec<f64> {
@@ -11,7 +12,7 @@ fn radius_of(n: usize) -> Vec<f64> {
 #[test]
 fn staleness_uses_the_two_largest_relative_displacements() {
     let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
-    let list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false);
+    let list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false, Isa::detect());
     let moved = |shifts: &[(usize, DVec3)]| {
         let mut y: Vec<DVec3> = x.iter().map(|p| *p + DVec3::new(0.0, 5.0, 0.0)).collect();
         for &(k, d) in shifts {
@@ -34,7 +35,14 @@ fn a_free_particle_uses_half_its_clearance() {
     x.push(DVec3::new(13.5, 0.0, 0.0));
     let radius = vec![0.4; 11];
     let (skin, lone) = (0.3, 10);
-    let list = VerletList::build_with_clearance(&x, &radius, skin, |_, _| false, |p| p == lone);
+    let list = VerletList::build_with_clearance(
+        &x,
+        &radius,
+        skin,
+        |_, _| false,
+        |p| p == lone,
+        Isa::detect(),
+    );
     // The row's end is 4.5 - 0.8 = 3.7 away, beyond the search's reach of 3 cells of 1.1:
     // the clearance is that reach, 3.3 - 0.8.
     let c = f64::from(list.clearance()[lone]);
@@ -62,7 +70,7 @@ fn a_free_particle_uses_half_its_clearance() {
 #[test]
 fn observed_drift_lags_the_shift_by_one_step() {
     let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
-    let mut list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false);
+    let mut list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false, Isa::detect());
     let step = |y: &[DVec3], list: &mut VerletList| {
         let mut d = Drift::default();
         for (p, r) in y.iter().zip(list.reference()) {
@@ -233,7 +241,14 @@ fn free_particles_never_miss_a_contact() {
         let exclude =
             |i: usize, j: usize| i < cluster && j < cluster && (x0[i] - x0[j]).length() < 1.5;
         let build = |x: &[DVec3]| {
-            VerletList::build_with_clearance(x, &radius, skin, exclude, |p| loose && p >= cluster)
+            VerletList::build_with_clearance(
+                x,
+                &radius,
+                skin,
+                exclude,
+                |p| loose && p >= cluster,
+                Isa::detect(),
+            )
         };
         let mut list = build(&x);
         let (mut rebuilds, mut free_seen, mut checked) = (0, list.free_count(), 0);
@@ -318,7 +333,10 @@ fn pairs_match_brute_force() {
     let got = grid.pairs(&pts, |_, _, d| d < cut);
     // The vector distance tests (where the CPU has AVX2) and the one-at-a-time ones find
     // the same pairs in the same order.
-    assert_eq!(grid.pairs_with(&pts, |_, _, d| d < cut, false), got);
+    assert_eq!(
+        grid.pairs_with(&pts, |_, _, d| d < cut, Isa::portable()),
+        got
+    );
     // A far outlier makes the bounding box huge: the sparse layout must agree, with its
     // keys packed (1.4e4 cells across) or, past 2^21 cells (1.4e7), compared as tuples.
     assert!(matches!(grid.cells, Cells::Dense(_)));

@@ -7,6 +7,7 @@ use rayon::prelude::*;
 use super::cells::CellGrid;
 use super::incidence::Incidence;
 use super::neighborhood::Neighborhood;
+use crate::isa::Isa;
 
 /// Contact candidates: pairs closer than r_i + r_j + skin, with their incidence lists.
 #[derive(Debug, Clone, Default)]
@@ -28,7 +29,8 @@ pub struct VerletList {
 }
 
 impl VerletList {
-    /// Builds the list; `exclude(i, j)` removes pairs (e.g. bonded ones) from it. Every
+    /// Builds the list, with the pair search on the lane path `isa`; `exclude(i, j)` removes
+    /// pairs (e.g. bonded ones) from it. Every
     /// particle is ordinary: the list is stale once the two largest displacements add up to
     /// the skin.
     pub fn build(
@@ -36,8 +38,9 @@ impl VerletList {
         radius: &[f64],
         skin: f64,
         exclude: impl Fn(usize, usize) -> bool + Sync,
+        isa: Isa,
     ) -> Self {
-        Self::build_with_clearance(x, radius, skin, exclude, |_| false)
+        Self::build_with_clearance(x, radius, skin, exclude, |_| false, isa)
     }
 
     /// Builds the list as [`Self::build`] does, and makes every particle p for which `loose(p)`
@@ -54,12 +57,15 @@ impl VerletList {
         skin: f64,
         exclude: impl Fn(usize, usize) -> bool + Sync,
         loose: impl Fn(usize) -> bool + Sync,
+        isa: Isa,
     ) -> Self {
         let r_max = radius.iter().copied().fold(0.0, f64::max);
         let grid = CellGrid::new(x, 2.0 * r_max + skin);
-        let mut pairs = grid.pairs(x, |i, j, d| {
-            d < radius[i] + radius[j] + skin && !exclude(i, j)
-        });
+        let mut pairs = grid.pairs_with(
+            x,
+            |i, j, d| d < radius[i] + radius[j] + skin && !exclude(i, j),
+            isa,
+        );
         let loose: Vec<u32> = (0..x.len() as u32)
             .into_par_iter()
             .with_min_len(DRIFT_CHUNK)

@@ -19,6 +19,9 @@ use crate::dem::kernels::bond_stage::{LaneSums, end_offsets};
 use crate::dem::kernels::incidence::PairForce;
 use crate::dem::kernels::lanes::{F4, Lanes, V3, flat3, vec3};
 use crate::dem::laws::hertz::{ContactCoefficients, ContactTerms, contact_law};
+use crate::isa::Isa;
+#[cfg(target_arch = "x86_64")]
+use crate::isa::Level;
 
 /// What the contact kernel reads.
 pub struct ContactStage<'a> {
@@ -36,6 +39,8 @@ pub struct ContactStage<'a> {
     pub second: &'a [u32],
     /// Particle-particle contact coefficients.
     pub contact: &'a ContactCoefficients,
+    /// The lane path.
+    pub isa: Isa,
 }
 
 /// Sums of one chunk of pairs.
@@ -50,24 +55,17 @@ pub struct ContactSums {
 }
 
 impl ContactStage<'_> {
-    /// Evaluates pairs `first..first + out.len()` into `out`, with the widest SIMD the CPU has.
+    /// Evaluates pairs `first..first + out.len()` into `out`, on the lane path `isa`.
     pub fn run_chunk(&self, first: usize, out: &mut [PairForce]) -> ContactSums {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-            {
-                // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(first, out) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(first, out) };
-            }
+        match self.isa.level() {
+            // SAFETY: an Isa at this level exists only where the CPU has it (crate::isa).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => unsafe { self.run_chunk_avx512(first, out) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => unsafe { self.run_chunk_avx2(first, out) },
+            _ => self.chunk::<F4>(first, out),
         }
-        self.chunk::<F4>(first, out)
     }
 
     /// AVX2: four lanes in one register.
@@ -82,11 +80,6 @@ impl ContactStage<'_> {
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     fn run_chunk_avx512(&self, first: usize, out: &mut [PairForce]) -> ContactSums {
         self.chunk::<crate::dem::kernels::lanes::F8Avx512>(first, out)
-    }
-
-    /// The portable path, for testing the SIMD ones against.
-    pub fn run_chunk_portable(&self, first: usize, out: &mut [PairForce]) -> ContactSums {
-        self.chunk::<F4>(first, out)
     }
 
     #[inline(always)]
@@ -244,7 +237,7 @@ mod tests {
             *r *= 0.8 + 0.1 * (a % 5) as f64;
         }
         let p = &sim.particles;
-        let list = VerletList::build(&p.x, &p.radius, 0.4 * 0.5e-3, |_, _| false);
+        let list = VerletList::build(&p.x, &p.radius, 0.4 * 0.5e-3, |_, _| false, Isa::detect());
         let c = ContactCoefficients::new(3e9, 0.2, 3e9, 0.2, 1e-4, 1e-4, 0.3);
         let stage = ContactStage {
             x: &p.x,
@@ -254,6 +247,7 @@ mod tests {
             first: &list.first,
             second: &list.second,
             contact: &c,
+            isa: Isa::portable(),
         };
         // An odd length exercises the padded last group.
         let n = list.first.len() - 3;
@@ -269,19 +263,18 @@ mod tests {
             let sums = run(&mut out);
             (out, sums)
         };
-        let (fast, sf) = eval(&|o| stage.run_chunk(0, o));
-        let (portable, sp) = eval(&|o| stage.run_chunk_portable(0, o));
-        assert_eq!(fast, portable);
-        assert_eq!(sf.energy.to_bits(), sp.energy.to_bits());
-        assert_eq!(sf.dissipation.to_bits(), sp.dissipation.to_bits());
-        assert_eq!(sf.contacts, sp.contacts);
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            let (avx2, sa) = eval(&|o| unsafe { stage.run_chunk_avx2(0, o) });
-            assert_eq!(avx2, portable);
-            assert_eq!(sa, sp);
+        let (portable, sp) = eval(&|o| stage.run_chunk(0, o));
+        // Every wider lane path this CPU has, through the dispatch.
+        for name in ["avx2", "avx512"] {
+            let stage = ContactStage {
+                isa: Isa::at_most(name).unwrap(),
+                ..stage
+            };
+            let (fast, sf) = eval(&|o| stage.run_chunk(0, o));
+            assert_eq!(fast, portable, "{name}");
+            assert_eq!(sf.energy.to_bits(), sp.energy.to_bits(), "{name}");
+            assert_eq!(sf.dissipation.to_bits(), sp.dissipation.to_bits(), "{name}");
+            assert_eq!(sf.contacts, sp.contacts, "{name}");
         }
 
         // Against the scalar law, pair by pair, with the size of the terms as the scale.
@@ -293,7 +286,7 @@ mod tests {
         };
         let (mut contacts, mut energy, mut power, mut scale) = (0, 0.0, 0.0, 0.0);
         let close = |a: DVec3, b: DVec3, s: f64| (a - b).length() <= 1e-12 * s + 1e-30;
-        for (k, got) in fast.iter().enumerate() {
+        for (k, got) in portable.iter().enumerate() {
             let (i, j) = (list.first[k] as usize, list.second[k] as usize);
             match hertz_contact(&body(i), &body(j), &c) {
                 None => assert_eq!(*got, PairForce::default(), "pair {k}"),
@@ -314,9 +307,9 @@ mod tests {
             contacts > n / 4,
             "the scene must have many contacts: {contacts} of {n}"
         );
-        assert_eq!(sf.contacts, contacts);
-        assert!((sf.energy - energy).abs() <= 1e-12 * scale);
+        assert_eq!(sp.contacts, contacts);
+        assert!((sp.energy - energy).abs() <= 1e-12 * scale);
         // Every pair's dissipation is >= 0, so the total is the scale of its terms.
-        assert!(power > 0.0 && (sf.dissipation - power).abs() <= 1e-12 * power);
+        assert!(power > 0.0 && (sp.dissipation - power).abs() <= 1e-12 * power);
     }
 }

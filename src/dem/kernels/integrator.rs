@@ -21,6 +21,9 @@ use std::ops::Range;
 use glam::{DQuat, DVec3};
 
 use crate::dem::kernels::lanes::{F4, Lanes, V3, flat3, flat3_mut, flat4, flat4_mut};
+use crate::isa::Isa;
+#[cfg(target_arch = "x86_64")]
+use crate::isa::Level;
 use crate::spatial::Drift;
 
 /// Half kick (stages 1 and 4): `half_dt` = dt / 2.
@@ -92,28 +95,23 @@ pub struct FirstHalf<'a> {
     pub shift: DVec3,
     /// Time step, s.
     pub dt: f64,
+    /// The lane path.
+    pub isa: Isa,
 }
 
 impl FirstHalf<'_> {
     /// Particles `base..base + n`, whose positions, orientations, velocities and spins are
     /// `bodies` (n of each); returns their [`Drift`].
     pub fn run_chunk(&self, base: usize, bodies: Bodies<'_>) -> Drift {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-            {
-                // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(base, bodies) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(base, bodies) };
-            }
+        match self.isa.level() {
+            // SAFETY: an Isa at this level exists only where the CPU has it (crate::isa).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => unsafe { self.run_chunk_avx512(base, bodies) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => unsafe { self.run_chunk_avx2(base, bodies) },
+            _ => self.chunk::<F4>(base, bodies),
         }
-        self.chunk::<F4>(base, bodies)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -389,6 +387,7 @@ mod tests {
             clearance: &clearance,
             shift: DVec3::new(1e-6, -2e-6, 3e-6),
             dt: 1e-8,
+            isa: Isa::detect(),
         };
         type State = (Vec<DVec3>, Vec<DQuat>, Vec<DVec3>, Vec<DVec3>);
         let run = |go: &dyn Fn(&mut State) -> Drift| {
@@ -398,25 +397,17 @@ mod tests {
         };
         let (want, dw) =
             run(&|s| stage.run_chunk_scalar(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3)));
-        let mut paths: Vec<(&str, (State, Drift))> = vec![
-            (
-                "dispatch",
-                run(&|s| stage.run_chunk(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3))),
-            ),
-            (
-                "portable",
-                run(&|s| stage.chunk::<F4>(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3))),
-            ),
-        ];
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            let avx2 = run(&|s| unsafe {
-                stage.run_chunk_avx2(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3))
-            });
-            paths.push(("avx2", avx2));
-        }
+        // Every lane path this CPU has, each through the dispatch.
+        let paths: Vec<(&str, (State, Drift))> = ["portable", "avx2", "avx512"]
+            .map(|name| {
+                let stage = FirstHalf {
+                    isa: Isa::at_most(name).unwrap(),
+                    ..stage
+                };
+                let got = run(&|s| stage.run_chunk(0, (&mut s.0, &mut s.1, &mut s.2, &mut s.3)));
+                (name, got)
+            })
+            .into();
         let bits3 = |v: &[DVec3]| {
             v.iter()
                 .flat_map(|p| p.to_array().map(f64::to_bits))

@@ -28,6 +28,7 @@ use crate::dem::laws::stability::{
 };
 use crate::dem::laws::thresholds::{ThresholdLaw, draw_thresholds_by_class};
 use crate::dem::state::{Bonds, Particles};
+use crate::isa::Isa;
 use crate::params::Params;
 use crate::spatial::{Drift, VerletList};
 use crate::specimen::{BondLabel, Sample};
@@ -245,6 +246,8 @@ pub struct Simulation {
     built_at: f64,
     /// Why the state has left what the dynamics allow, once it has ([`Self::fault`]).
     fault: Option<String>,
+    /// The lane path of every kernel, chosen once here ([`Self::use_isa`]).
+    isa: Isa,
 }
 
 impl Simulation {
@@ -350,12 +353,24 @@ impl Simulation {
             speed_bound: f64::INFINITY,
             built_at: 0.0,
             fault: None,
+            isa: Isa::detect(),
         };
         sim.check_time_step(0.0)?;
         sim.lay_out_bonds();
         sim.rebuild_neighbors();
         sim.prime();
         Ok(sim)
+    }
+
+    /// The lane path the kernels take (the widest the CPU has, unless [`Self::use_isa`]).
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Runs every kernel on `isa` from the next step on: the same bits on any path, so this
+    /// only compares their speeds.
+    pub fn use_isa(&mut self, isa: Isa) {
+        self.isa = isa;
     }
 
     /// One time step (velocity Verlet, MODEL.md section 3):

@@ -16,6 +16,7 @@ impl Simulation {
             clearance: self.contacts.clearance(),
             shift: self.contacts.shift(),
             dt: self.params.run.time_step_s,
+            isa: self.isa,
         };
         let parts: Vec<Drift> =
             p.x.par_chunks_mut(CHUNK)
@@ -134,6 +135,7 @@ impl Simulation {
             self.skin,
             |i, j| partners[offsets[i] as usize..offsets[i + 1] as usize].contains(&(j as u32)),
             |p| intact[p] <= LOOSE_BONDS,
+            self.isa,
         );
         self.contact_buffer
             .resize(self.contacts.len(), PairForce::default());
@@ -164,6 +166,7 @@ impl Simulation {
                 &self.particle_coeff,
                 &self.params,
                 dt,
+                self.isa,
             )
         };
         let layout = &self.bond_layout;
@@ -262,6 +265,7 @@ impl Simulation {
             first: &self.contacts.first,
             second: &self.contacts.second,
             contact: &self.particle_coeff,
+            isa: self.isa,
         };
         let parts: Vec<ContactSums> = self
             .contact_buffer

@@ -35,6 +35,9 @@ use crate::dem::kernels::lanes::{F4, Lanes, Row, V3, flat3, flat4, quat, vec3};
 use crate::dem::laws::beam::{BeamFrames, BreakMode, beam_law, breaking_rule, surely_intact};
 use crate::dem::laws::hertz::ContactCoefficients;
 use crate::dem::state::{Bonds, Particles, bond_normal};
+use crate::isa::Isa;
+#[cfg(target_arch = "x86_64")]
+use crate::isa::Level;
 use crate::params::Params;
 
 /// How many slots ahead the kernel prefetches its second ends' particle data (x, q, v, w):
@@ -97,6 +100,8 @@ pub struct BondStage<'a> {
     /// Also sum the energy of the bonds intact after the stage ([`ChunkResult::bond_energy`];
     /// off by default: that kernel issues 2.3% more instructions, `kernel_bench 2.5 50 energy`).
     pub sum_energy: bool,
+    /// The lane path.
+    pub isa: Isa,
 }
 
 /// The particles a chunk owns as first ends, and where their summed shares go.
@@ -178,14 +183,15 @@ pub struct ChunkResult {
 }
 
 impl<'a> BondStage<'a> {
-    /// The stage over `particles` and `bonds` with the run's switches; `dt` weighs the release
-    /// of broken bonds (0 when priming the forces).
+    /// The stage over `particles` and `bonds` with the run's switches, on the lane path
+    /// `isa`; `dt` weighs the release of broken bonds (0 when priming the forces).
     pub fn new(
         particles: &'a Particles,
         bonds: &'a Bonds,
         contact: &'a ContactCoefficients,
         params: &Params,
         dt: f64,
+        isa: Isa,
     ) -> Self {
         Self {
             x: &particles.x,
@@ -199,29 +205,23 @@ impl<'a> BondStage<'a> {
             tension_only: params.beams.tension_only,
             dt,
             sum_energy: false,
+            isa,
         }
     }
 
-    /// Evaluates slots `first..first + n`, with the widest SIMD the CPU has, into `sums`
+    /// Evaluates slots `first..first + n`, on the lane path `isa`, into `sums`
     /// (slots sorted by first end, [`chunk_bounds`]; in the buffer layout the owned particles
     /// must include every first end of these slots and `out` hold `n` entries).
     pub fn run_chunk(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-            {
-                // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(first, n, sums) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(first, n, sums) };
-            }
+        match self.isa.level() {
+            // SAFETY: an Isa at this level exists only where the CPU has it (crate::isa).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => unsafe { self.run_chunk_avx512(first, n, sums) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => unsafe { self.run_chunk_avx2(first, n, sums) },
+            _ => self.chunk::<F4>(first, n, sums),
         }
-        self.chunk::<F4>(first, n, sums)
     }
 
     /// AVX2: four lanes in one register.
@@ -236,11 +236,6 @@ impl<'a> BondStage<'a> {
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     fn run_chunk_avx512(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
         self.chunk::<crate::dem::kernels::lanes::F8Avx512>(first, n, sums)
-    }
-
-    /// The portable path, for testing the SIMD ones against.
-    pub fn run_chunk_portable(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
-        self.chunk::<F4>(first, n, sums)
     }
 
     #[inline(always)]

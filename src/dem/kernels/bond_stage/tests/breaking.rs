@@ -4,44 +4,21 @@
 use super::*;
 use crate::dem::laws::beam::beam_bond;
 use crate::dem::simulation::tests::{MATERIALS, SEED, mixed_ball, params_of, reference_thresholds};
-
-/// A kernel path: one of the dispatcher, AVX-512, AVX2 or the portable lanes.
-type Path = fn(&BondStage, usize, usize, Sums) -> ChunkResult;
+use crate::isa::Isa;
 
 /// Every lane path this CPU can run, by name.
-fn paths() -> Vec<(&'static str, Path)> {
-    let mut paths: Vec<(&'static str, Path)> = vec![
-        ("dispatch", |s, f, n, w| s.run_chunk(f, n, w)),
-        ("portable", |s, f, n, w| s.run_chunk_portable(f, n, w)),
-    ];
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-        {
-            // SAFETY: AVX-512 F and VL are available, checked just above.
-            paths.push(("avx512", |s, f, n, w| unsafe {
-                s.run_chunk_avx512(f, n, w)
-            }));
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            paths.push(("avx2", |s, f, n, w| unsafe { s.run_chunk_avx2(f, n, w) }));
-        }
-    }
+fn paths() -> Vec<(&'static str, Isa)> {
+    let mut paths: Vec<(&'static str, Isa)> = ["portable", "avx2", "avx512"]
+        .map(|name| (name, Isa::at_most(name).unwrap()))
+        .into();
+    paths.dedup_by_key(|(_, isa)| *isa);
     paths
 }
 
-/// Runs `path` over all slots in chunks of about `size` slots (buffer layout, each chunk
+/// Runs the stage over all slots in chunks of about `size` slots (buffer layout, each chunk
 /// owning its first ends), so groups start at slots other than multiples of the lane width;
 /// returns the breaks in slot order and the summed release.
-fn in_chunks(
-    stage: &BondStage,
-    np: usize,
-    size: usize,
-    path: Path,
-) -> (Vec<(u32, BreakMode)>, f64) {
+fn in_chunks(stage: &BondStage, np: usize, size: usize) -> (Vec<(u32, BreakMode)>, f64) {
     let bounds = chunk_bounds(&stage.bonds.i, np, size);
     let (mut broke, mut released) = (Vec::new(), 0.0);
     for w in bounds.windows(2) {
@@ -53,8 +30,7 @@ fn in_chunks(
             force: &mut force,
             torque: &mut torque,
         };
-        let r = path(
-            stage,
+        let r = stage.run_chunk(
             s0,
             s1 - s0,
             Sums::Buffer {
@@ -137,10 +113,10 @@ fn kernel_breaks_exactly_the_bonds_the_scalar_rule_breaks_with_their_own_thresho
         assert!(next_slot >= 20 && sample_order >= 20);
         assert_eq!(compressed == 0, tension_only);
 
-        let stage = BondStage::new(p, b, &c, &params, dt);
-        for (name, path) in paths() {
+        for (name, isa) in paths() {
+            let stage = BondStage::new(p, b, &c, &params, dt, isa);
             for size in [1, 61, b.len()] {
-                let (broke, released) = in_chunks(&stage, np, size, path);
+                let (broke, released) = in_chunks(&stage, np, size);
                 assert_eq!(broke, want, "{name}, chunks of {size}");
                 // The lanes evaluate the law with fused multiply-adds, the reference without:
                 // each term agrees to ~1e-15 relative (observed <= 1.2e-15 of the sum of the
@@ -150,7 +126,7 @@ fn kernel_breaks_exactly_the_bonds_the_scalar_rule_breaks_with_their_own_thresho
                     "{name}, chunks of {size}: released {released} vs {want_released}"
                 );
             }
-            let (_, rows) = evaluate_rows(np, |w| path(&stage, 0, b.len(), w));
+            let (_, rows) = evaluate_rows(np, |w| stage.run_chunk(0, b.len(), w));
             assert_eq!(rows.broke, want, "{name}, rows layout");
         }
         sets.push(want);

@@ -5,6 +5,7 @@ use glam::DQuat;
 use super::*;
 use crate::dem::Simulation;
 use crate::dem::kernels::incidence::PairForce;
+use crate::isa::Isa;
 use crate::params::Params;
 use crate::sample::crystalline::hcp_sphere;
 
@@ -67,23 +68,25 @@ fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
         // The kernel that sums the bond energy with contacts, the other one without.
         let stage = BondStage {
             sum_energy: bonded_contacts,
-            ..BondStage::new(p, &sim.bonds, &c, &params, 1e-8)
+            ..BondStage::new(p, &sim.bonds, &c, &params, 1e-8, Isa::portable())
         };
         // An odd length exercises the padded last group.
         let n = sim.bonds.len() - 3;
-        let (fast, f_fast, t_fast, rf) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
-        let (portable, f_port, t_port, rp) = evaluate(n, np, |w| stage.run_chunk_portable(0, n, w));
-        assert_eq!(fast, portable);
-        assert_eq!((&f_fast, &t_fast), (&f_port, &t_port));
-        // The AVX2 path too, where the CPU has it (the dispatcher may have taken AVX-512).
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            let (avx2, f_avx2, t_avx2, ra) =
-                evaluate(n, np, |w| unsafe { stage.run_chunk_avx2(0, n, w) });
-            assert_eq!(avx2, portable);
-            assert_eq!((&f_avx2, &t_avx2), (&f_port, &t_port));
+        let (portable, f_port, t_port, rp) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
+        // Every wider path this CPU has, through the dispatch; the widest is `fast` below.
+        let widest = BondStage {
+            isa: Isa::detect(),
+            ..stage
+        };
+        let (fast, f_fast, t_fast, rf) = evaluate(n, np, |w| widest.run_chunk(0, n, w));
+        for name in ["avx2", "avx512"] {
+            let stage = BondStage {
+                isa: Isa::at_most(name).unwrap(),
+                ..stage
+            };
+            let (got, f_got, t_got, ra) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
+            assert_eq!(got, portable, "{name}");
+            assert_eq!((&f_got, &t_got), (&f_port, &t_port), "{name}");
             assert_eq!(ra.broke, rp.broke);
             assert_eq!(ra.released.to_bits(), rp.released.to_bits());
             assert_eq!(ra.contact_energy.to_bits(), rp.contact_energy.to_bits());
@@ -185,16 +188,14 @@ fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
 
         // The rows layout: the same bits on every path, and each particle's row the sum of
         // its first-end sums and its second-end shares (in another order, so to rounding).
-        let (rows_fast, rr) = evaluate_rows(np, |w| stage.run_chunk(0, n, w));
-        let (rows_port, _) = evaluate_rows(np, |w| stage.run_chunk_portable(0, n, w));
+        let (rows_fast, rr) = evaluate_rows(np, |w| widest.run_chunk(0, n, w));
+        let (rows_port, _) = evaluate_rows(np, |w| stage.run_chunk(0, n, w));
         assert_eq!(rows_fast, rows_port);
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            let (rows_avx2, _) = evaluate_rows(np, |w| unsafe { stage.run_chunk_avx2(0, n, w) });
-            assert_eq!(rows_avx2, rows_port);
-        }
+        let avx2 = BondStage {
+            isa: Isa::at_most("avx2").unwrap(),
+            ..stage
+        };
+        assert_eq!(evaluate_rows(np, |w| avx2.run_chunk(0, n, w)).0, rows_port);
         assert_eq!(rr.broke, rf.broke);
         assert_eq!(rr.contacts, rf.contacts);
         assert_eq!(rr.contact_energy.to_bits(), rf.contact_energy.to_bits());
