@@ -130,8 +130,12 @@ pub struct Bonds {
     pub inv_rest_length: Vec<f64>,
     /// Axial rigidity E_b A, N ([`BeamStiffness::axial`]).
     pub axial: Vec<f64>,
-    /// Bending coefficient 2 E_b I_b / L0, N m ([`BeamStiffness::bending`]).
+    /// Bending coefficient k_d, N m ([`BeamStiffness::bending`]: 2 E_b I_b / L0 for an
+    /// Euler-Bernoulli beam).
     pub bending: Vec<f64>,
+    /// Bending coefficient k_c of a Timoshenko beam, N m ([`BeamStiffness::bending_cross`]);
+    /// empty when every bond is an Euler-Bernoulli beam, whose law does not read it.
+    pub bending_cross: Vec<f64>,
     /// Torsional coefficient G_b J / L0, N m ([`BeamStiffness::torsion`]).
     pub torsion: Vec<f64>,
     /// Bond x axis in the body frames, unit.
@@ -183,6 +187,11 @@ impl Soa3 {
 }
 
 impl Bonds {
+    /// Whether the bonds take the law's general (Timoshenko) form: `bending_cross` is filled.
+    pub fn shear(&self) -> bool {
+        !self.bending_cross.is_empty()
+    }
+
     /// Number of slots (intact bonds plus broken ones not yet compacted).
     pub fn len(&self) -> usize {
         self.i.len()
@@ -212,6 +221,7 @@ impl Bonds {
         .iter()
         .all(|&m| m == n)
             && self.axis.has_len(n)
+            && (!self.shear() || self.bending_cross.len() == n)
     }
 
     /// Stiffness coefficients of slot `k`.
@@ -220,7 +230,9 @@ impl Bonds {
         BeamStiffness {
             axial: self.axial[k],
             bending: self.bending[k],
+            bending_cross: self.bending_cross.get(k).copied().unwrap_or(self.bending[k]),
             torsion: self.torsion[k],
+            shear: self.shear(),
         }
     }
 
@@ -245,6 +257,15 @@ impl Bonds {
         self.inv_rest_length.push(1.0 / rest_length);
         self.axial.push(stiffness.axial);
         self.bending.push(stiffness.bending);
+        if stiffness.shear {
+            // The first Timoshenko bond: the earlier ones are Euler-Bernoulli (k_c = k_d).
+            if self.bending_cross.is_empty() {
+                self.bending_cross.extend_from_slice(&self.bending[..self.bending.len() - 1]);
+            }
+            self.bending_cross.push(stiffness.bending_cross);
+        } else if self.shear() {
+            self.bending_cross.push(stiffness.bending);
+        }
         self.torsion.push(stiffness.torsion);
         self.axis.push(axis);
         self.strain_threshold.push(thresholds.0);
@@ -286,6 +307,9 @@ impl Bonds {
         retain(&mut self.inv_rest_length, &keep);
         retain(&mut self.axial, &keep);
         retain(&mut self.bending, &keep);
+        if self.shear() {
+            retain(&mut self.bending_cross, &keep);
+        }
         retain(&mut self.torsion, &keep);
         self.axis.retain(&keep);
         retain(&mut self.strain_threshold, &keep);

@@ -72,7 +72,7 @@ impl BondMaterials {
                 .bending_threshold_deg
                 .unwrap_or(beams.bending_threshold_deg),
             weibull_shape: o.weibull_shape.unwrap_or(beams.weibull_shape),
-            tension_only: beams.tension_only,
+            ..beams.clone()
         }
     }
 

@@ -13,9 +13,11 @@ use crate::{Error, Result};
 
 mod generator;
 mod materials;
+mod model;
 
 pub use generator::{GrainParams, PackingParams};
 pub use materials::{BeamOverride, BondMaterials};
+pub use model::{BeamTheory, BreakingAngle, ThresholdDraws, ThresholdValues};
 
 /// Spherical elements (paper Table I, "Spherical elements").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -61,6 +63,19 @@ pub struct BeamParams {
     /// When true only tension (eps > 0) enters the breaking rule; the paper squares eps, so
     /// compression counts too (false, the default).
     pub tension_only: bool,
+    /// The beam theory of the transverse stiffness: "euler-bernoulli" (the default) or
+    /// "timoshenko".
+    pub beam_theory: BeamTheory,
+    /// Shear coefficient kappa of a Timoshenko beam's circular section, dimensionless. Default
+    /// 0.9 (Cowper's 6 (1 + nu) / (7 + 6 nu) is 0.857-0.9 for nu = 0-0.5).
+    pub shear_coefficient: f64,
+    /// The angle of the breaking rule: "chord" (the default), "relative" or "chord-and-twist".
+    pub breaking_angle: BreakingAngle,
+    /// "independent" (the default) or "shared": one draw per bond for both thresholds.
+    pub threshold_draws: ThresholdDraws,
+    /// Whether `strain_threshold` and `bending_threshold_deg` are the Weibull "scale" (the
+    /// default) or the "mean".
+    pub threshold_values: ThresholdValues,
 }
 
 impl Default for BeamParams {
@@ -73,6 +88,11 @@ impl Default for BeamParams {
             bending_threshold_deg: 3.5,
             weibull_shape: 10.0,
             tension_only: false,
+            beam_theory: BeamTheory::EulerBernoulli,
+            shear_coefficient: 0.9,
+            breaking_angle: BreakingAngle::Chord,
+            threshold_draws: ThresholdDraws::Independent,
+            threshold_values: ThresholdValues::Scale,
         }
     }
 }
@@ -299,7 +319,14 @@ pub(crate) fn validate_beams(b: &BeamParams, prefix: &str) -> Result<()> {
         180.0,
         "a finite angle in (0, 180] degrees",
     )?;
-    positive(&key("weibull_shape"), b.weibull_shape)
+    positive(&key("weibull_shape"), b.weibull_shape)?;
+    in_range(
+        &key("shear_coefficient"),
+        b.shear_coefficient,
+        0.0,
+        1.0,
+        "a number in (0, 1]",
+    )
 }
 
 pub(crate) fn positive(key: &str, v: f64) -> Result<()> {

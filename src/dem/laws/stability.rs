@@ -69,13 +69,27 @@ pub fn bond_frequency(p: &Particles, b: &Bonds) -> Option<f64> {
         let (i, j) = (b.i[k] as usize, b.j[k] as usize);
         let l = b.rest_length[k];
         let s = b.stiffness(k);
-        // E I from k_b = 2 E I / L; axial spring E A / L; torsion G J / L.
-        let ei = s.bending * l / 2.0;
+        // E I from k_b = 2 E I / L; axial spring E A / L; torsion G J / L. A Timoshenko
+        // beam's bending energy k_d (phi_i^2 + phi_j^2) + k_c phi_i phi_j gives the end
+        // rotations 2 k_d and k_c, and its S mode (phi_i = phi_j = u / L) 2 k_d + k_c.
         let axial = s.axial / l;
-        let transverse = 12.0 * ei / (l * l * l);
-        let couple = 6.0 * ei / (l * l);
-        let bend = 4.0 * ei / l;
-        let bend_cross = 2.0 * ei / l;
+        let (transverse, couple, bend, bend_cross) = if s.shear {
+            let s_mode = 2.0 * s.bending + s.bending_cross;
+            (
+                2.0 * s_mode / (l * l),
+                s_mode / l,
+                2.0 * s.bending,
+                s.bending_cross.abs(),
+            )
+        } else {
+            let ei = s.bending * l / 2.0;
+            (
+                12.0 * ei / (l * l * l),
+                6.0 * ei / (l * l),
+                4.0 * ei / l,
+                2.0 * ei / l,
+            )
+        };
         for (a, c) in [(i, j), (j, i)] {
             let (ma, mc) = (p.mass[a], p.mass[c]);
             let (ia, ic) = (p.inertia(a), p.inertia(c));

@@ -1,8 +1,12 @@
 //! Quenched disorder: per-bond breaking thresholds drawn from Weibull distributions
 //! (MODEL.md section 1, "Quenched disorder").
 //!
-//! eps_th and theta_th are independent Weibull variates with shape m and scale equal to the
-//! table value, P(X <= x) = 1 - exp(-(x / scale)^m); the mean is scale * Gamma(1 + 1/m).
+//! eps_th and theta_th are Weibull variates with shape m and scale lambda,
+//! P(X <= x) = 1 - exp(-(x / lambda)^m); the mean is lambda Gamma(1 + 1/m). The table values are
+//! the scales, or the means (`beams.threshold_values = "mean"`, lambda = value / Gamma(1 + 1/m)).
+//! Independent draws (the default) take two variates per bond; shared draws
+//! (`beams.threshold_draws = "shared"`) one unit-scale variate w per bond, eps_th = lambda_eps w
+//! and theta_th = lambda_theta w, so a bond weak in tension is as weak in bending.
 //! Draws come from one Xoshiro256++ stream seeded by the realization seed, in bond order
 //! (strain then bending for each bond), so a seed fixes a realization completely.
 
@@ -21,6 +25,8 @@ pub struct ThresholdLaw {
     pub bending_scale: f64,
     /// Shape m.
     pub shape: f64,
+    /// One draw for both thresholds of a bond.
+    pub shared: bool,
 }
 
 /// Draws `(eps_th, theta_th)` for `n` bonds from the realization `seed`.
@@ -52,12 +58,24 @@ pub fn draw_thresholds_by_class(
             Ok((strain, bending))
         })
         .collect::<Result<Vec<_>>>()?;
+    let units = laws
+        .iter()
+        .map(|law| {
+            Weibull::new(1.0, law.shape)
+                .map_err(|e| Error::param("beams.weibull_shape", law.shape, &e.to_string()))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     Ok(class
         .iter()
         .map(|&c| {
-            let (strain, bending) = &dists[c];
-            (strain.sample(&mut rng), bending.sample(&mut rng))
+            if laws[c].shared {
+                let w = units[c].sample(&mut rng);
+                (laws[c].strain_scale * w, laws[c].bending_scale * w)
+            } else {
+                let (strain, bending) = &dists[c];
+                (strain.sample(&mut rng), bending.sample(&mut rng))
+            }
         })
         .collect())
 }
@@ -101,33 +119,66 @@ mod tests {
 
     #[test]
     fn weibull_moments_match_analytic() {
-        // 1e5 draws (the brief's check): the mean's standard error is sd / sqrt(n) ~ 0.04% of
-        // the mean for m = 10, so 1% is a 25-sigma bound; the variance's relative standard
-        // error is sqrt((kurtosis - 1) / n) ~ 0.5%, so 1% is a 2-sigma bound, for this fixed seed.
-        let law = ThresholdLaw {
-            strain_scale: 0.02,
-            bending_scale: 3.5f64.to_radians(),
-            shape: 10.0,
-        };
-        let n = 100_000;
-        let draws = draw_thresholds(&law, n, 7).unwrap();
-        let m = law.shape;
-        let (g1, g2) = (gamma(1.0 + 1.0 / m), gamma(1.0 + 2.0 / m));
-        for (k, scale) in [(0, law.strain_scale), (1, law.bending_scale)] {
-            let xs: Vec<f64> = draws
-                .iter()
-                .map(|d| if k == 0 { d.0 } else { d.1 })
-                .collect();
-            let mean = xs.iter().sum::<f64>() / n as f64;
-            let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-            let mean_th = scale * g1;
-            let var_th = scale * scale * (g2 - g1 * g1);
-            assert!(
-                (mean / mean_th - 1.0).abs() < 0.01,
-                "mean {mean} vs {mean_th}"
-            );
-            assert!((var / var_th - 1.0).abs() < 0.01, "var {var} vs {var_th}");
+        // 1e5 draws, independent and shared: the sample mean and variance within 4 standard
+        // errors of the law's, the errors from the law's own moments E[X^k] = lambda^k
+        // Gamma(1 + k/m): sd / sqrt(n) for the mean (0.04% of it for m = 10), and
+        // sqrt((mu_4 - sigma^4) / n) for the variance (about 0.6% of it).
+        for shared in [false, true] {
+            let law = ThresholdLaw {
+                strain_scale: 0.02,
+                bending_scale: 3.5f64.to_radians(),
+                shape: 10.0,
+                shared,
+            };
+            let n = 100_000;
+            let draws = draw_thresholds(&law, n, 7).unwrap();
+            let m = law.shape;
+            let g = |k: f64| gamma(1.0 + k / m);
+            for (k, scale) in [(0, law.strain_scale), (1, law.bending_scale)] {
+                let xs: Vec<f64> = draws
+                    .iter()
+                    .map(|d| if k == 0 { d.0 } else { d.1 })
+                    .collect();
+                let mean = xs.iter().sum::<f64>() / n as f64;
+                let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+                let mean_th = scale * g(1.0);
+                let var_th = scale * scale * (g(2.0) - g(1.0).powi(2));
+                let mu4 = scale.powi(4)
+                    * (g(4.0) - 4.0 * g(3.0) * g(1.0) + 6.0 * g(2.0) * g(1.0).powi(2)
+                        - 3.0 * g(1.0).powi(4));
+                let se_mean = (var_th / n as f64).sqrt();
+                let se_var = ((mu4 - var_th * var_th) / n as f64).sqrt();
+                assert!(
+                    (mean - mean_th).abs() < 4.0 * se_mean,
+                    "shared {shared}: mean {mean} vs {mean_th} +- {se_mean}"
+                );
+                assert!(
+                    (var - var_th).abs() < 4.0 * se_var,
+                    "shared {shared}: var {var} vs {var_th} +- {se_var}"
+                );
+            }
+            // Shared draws: each bond's two thresholds are its scales times one variate;
+            // independent ones are uncorrelated (|r| within 4 / sqrt(n) of zero).
+            let ratio = |d: &(f64, f64)| (d.0 / law.strain_scale) / (d.1 / law.bending_scale);
+            let r = correlation(&draws);
+            if shared {
+                assert!(draws.iter().all(|d| (ratio(d) - 1.0).abs() < 1e-12));
+            } else {
+                assert!(r.abs() < 4.0 / (n as f64).sqrt(), "r = {r}");
+            }
         }
+    }
+
+    fn correlation(d: &[(f64, f64)]) -> f64 {
+        let n = d.len() as f64;
+        let (ma, mb) = (
+            d.iter().map(|x| x.0).sum::<f64>() / n,
+            d.iter().map(|x| x.1).sum::<f64>() / n,
+        );
+        let cov: f64 = d.iter().map(|x| (x.0 - ma) * (x.1 - mb)).sum();
+        let va: f64 = d.iter().map(|x| (x.0 - ma).powi(2)).sum();
+        let vb: f64 = d.iter().map(|x| (x.1 - mb).powi(2)).sum();
+        cov / (va * vb).sqrt()
     }
 
     #[test]
@@ -136,6 +187,7 @@ mod tests {
             strain_scale: 0.02,
             bending_scale: 0.06,
             shape: 10.0,
+            shared: false,
         };
         assert_eq!(
             draw_thresholds(&law, 100, 3).unwrap(),

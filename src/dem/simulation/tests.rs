@@ -127,6 +127,7 @@ pub(crate) fn laws_of(materials: &[Material; 4], unit: f64) -> Vec<ThresholdLaw>
             strain_scale: m.strain,
             bending_scale: m.bending_deg * unit,
             shape: m.shape,
+            shared: false,
         })
         .collect()
 }

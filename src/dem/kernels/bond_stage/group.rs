@@ -45,7 +45,7 @@ impl BondStage<'_> {
     /// with one vector load per quantity; a short one repeats its last slot in the lanes past
     /// `valid`, whose results are discarded.
     #[inline(always)]
-    pub(super) fn group<L: Lanes, const FULL: bool, const ENERGY: bool>(
+    pub(super) fn group<L: Lanes, const FULL: bool, const ENERGY: bool, const SHEAR: bool>(
         &self,
         base: usize,
         valid: usize,
@@ -90,16 +90,20 @@ impl BondStage<'_> {
             e_j: ej,
             y_j: yj,
         };
-        let beam = beam_law(
+        // The Euler-Bernoulli form does not read k_c (nor does it exist then).
+        let bending_cross = if SHEAR {
+            load(&b.bending_cross)
+        } else {
+            L::splat(0.0)
+        };
+        let beam = beam_law::<L, SHEAR>(
             &frames,
             load(&b.rest_length),
             load(&b.inv_rest_length),
-            load(&b.axial),
-            load(&b.bending),
-            load(&b.torsion),
+            (load(&b.axial), load(&b.bending), bending_cross, load(&b.torsion)),
         );
         let slots = GroupSlots { s, i1, i3, j1, j3 };
-        let mask = self.breaking::<L, FULL>(base, valid, &slots.s, &beam, &load, res);
+        let mask = self.breaking::<L, FULL>(base, valid, &slots.s, (&frames, &beam), &load, res);
         let touch = self.touching::<L, FULL>(valid, &slots, &beam, &mask.was_broken);
 
         // The beam's share: `on` is 0 or 1, so multiplying by it keeps or zeroes a term
@@ -147,11 +151,12 @@ impl BondStage<'_> {
         base: usize,
         valid: usize,
         s: &L::Arr<usize>,
-        beam: &BeamTerms<L>,
+        (frames, beam): (&BeamFrames<L>, &BeamTerms<L>),
         load: &impl Fn(&[f64]) -> L,
         res: &mut ChunkResult,
     ) -> BeamMask<L> {
         let b = self.bonds;
+        let angles = self.angle.angles(frames, beam);
         let zero = L::splat(0.0);
         let strain = if self.tension_only {
             beam.strain.max(zero)
@@ -162,8 +167,7 @@ impl BondStage<'_> {
             strain,
             load(&b.strain_threshold),
             load(&b.bending_threshold),
-            beam.bend_sin2,
-            beam.bend_cos,
+            &angles,
         );
         let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
         let none_broken = if FULL {
@@ -193,7 +197,13 @@ impl BondStage<'_> {
                     at(&b.strain_threshold, s[l]),
                     at(&b.bending_threshold, s[l]),
                 );
-                match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
+                let x = |v: L| v.to_array()[l];
+                let theta = RuleAngles {
+                    ends: angles.ends.map(|(s2, c)| (x(s2), x(c))),
+                    twist: angles.twist.map(x),
+                }
+                .angle();
+                match breaking_rule(r.strain, theta, eps_th, theta_th, self.tension_only) {
                     None => beam_on[l] = 1.0,
                     Some(mode) => {
                         let (i, j) = (at(&b.i, s[l]) as usize, at(&b.j, s[l]) as usize);

@@ -99,6 +99,7 @@ pub(super) fn lane<L: Lanes>(t: &BeamTerms<L>, l: usize) -> BeamResponse {
         strain: x(t.strain),
         bend_sin: [x(t.bend_sin2[0]).sqrt(), x(t.bend_sin2[1]).sqrt()],
         bend_cos: [x(t.bend_cos[0]), x(t.bend_cos[1])],
+        twist: x(t.twist),
     }
 }
 

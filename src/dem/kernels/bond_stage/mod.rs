@@ -32,7 +32,9 @@ use glam::{DQuat, DVec3};
 use crate::dem::kernels::contact_stage::lane_contact;
 use crate::dem::kernels::incidence::{EndForce, prefetch_line};
 use crate::dem::kernels::lanes::{F4, Lanes, Row, V3, flat3, flat4, quat, vec3};
-use crate::dem::laws::beam::{BeamFrames, BreakMode, beam_law, breaking_rule, surely_intact};
+use crate::dem::laws::beam::{
+    BeamFrames, BreakMode, BreakingAngle, RuleAngles, beam_law, breaking_rule, surely_intact,
+};
 use crate::dem::laws::hertz::ContactCoefficients;
 use crate::dem::state::{Bonds, Particles, bond_normal};
 use crate::isa::Isa;
@@ -96,6 +98,8 @@ pub struct BondStage<'a> {
     pub bonded_contacts: bool,
     /// Breaking rule counts only tension.
     pub tension_only: bool,
+    /// The breaking rule's angle.
+    pub angle: BreakingAngle,
     /// Time step (0 when priming the forces): weights the half-step release of broken bonds.
     pub dt: f64,
     /// Also sum the energy of the bonds intact after the stage ([`ChunkResult::bond_energy`];
@@ -204,6 +208,7 @@ impl<'a> BondStage<'a> {
             contact,
             bonded_contacts: params.interaction.bonded_contacts,
             tension_only: params.beams.tension_only,
+            angle: params.beams.breaking_angle,
             dt,
             sum_energy: false,
             isa,
@@ -302,11 +307,7 @@ impl<'a> BondStage<'a> {
                     rows: &mut rows,
                 };
                 let acc = (&mut res, &mut lane_sums, &mut ends);
-                if self.sum_energy {
-                    self.slots::<L, true>(first, n, Some(out), acc);
-                } else {
-                    self.slots::<L, false>(first, n, Some(out), acc);
-                }
+                self.slots_of::<L>(first, n, Some(out), acc);
                 ends.finish(owned);
                 ROWS.set(rows);
             }
@@ -314,11 +315,7 @@ impl<'a> BondStage<'a> {
                 rows.fill(Row::default());
                 let mut ends = EndSums { first: p0, rows };
                 let acc = (&mut res, &mut lane_sums, &mut ends);
-                if self.sum_energy {
-                    self.slots::<L, true>(first, n, None, acc);
-                } else {
-                    self.slots::<L, false>(first, n, None, acc);
-                }
+                self.slots_of::<L>(first, n, None, acc);
             }
         }
         res.contact_energy = lane_sums.energy.iter().sum();
@@ -327,11 +324,29 @@ impl<'a> BondStage<'a> {
         res
     }
 
+    /// [`Self::slots`] with the kernel of the run's switches: the bond energy's sum, and the
+    /// beam law's general (Timoshenko) form where the bonds have it.
+    #[inline(always)]
+    fn slots_of<L: Lanes>(
+        &self,
+        first: usize,
+        n: usize,
+        out: Option<&mut [EndForce]>,
+        acc: (&mut ChunkResult, &mut LaneSums, &mut EndSums),
+    ) {
+        match (self.sum_energy, self.bonds.shear()) {
+            (true, true) => self.slots::<L, true, true>(first, n, out, acc),
+            (true, false) => self.slots::<L, true, false>(first, n, out, acc),
+            (false, true) => self.slots::<L, false, true>(first, n, out, acc),
+            (false, false) => self.slots::<L, false, false>(first, n, out, acc),
+        }
+    }
+
     /// The chunk's `n` slots, group by group; second-end shares into `out` where given, else
     /// into `ends`; with `ENERGY`, the intact bonds' energy into the sums too (a kernel of its
     /// own: a test of [`Self::sum_energy`] in every group cost 2.3% more instructions).
     #[inline(always)]
-    fn slots<L: Lanes, const ENERGY: bool>(
+    fn slots<L: Lanes, const ENERGY: bool, const SHEAR: bool>(
         &self,
         first: usize,
         n: usize,
@@ -358,9 +373,9 @@ impl<'a> BondStage<'a> {
             let at_sum = k % LaneSums::WIDTH;
             let acc = (&mut *res, &mut *sums, &mut *ends);
             if valid == L::N {
-                self.group::<L, true, ENERGY>(first + k, valid, group, acc, at_sum);
+                self.group::<L, true, ENERGY, SHEAR>(first + k, valid, group, acc, at_sum);
             } else {
-                self.group::<L, false, ENERGY>(first + k, valid, group, acc, at_sum);
+                self.group::<L, false, ENERGY, SHEAR>(first + k, valid, group, acc, at_sum);
             }
             k += L::N;
         }

@@ -23,38 +23,88 @@
 //! Euler-Bernoulli element: end moments (2 E I / L0)(2 phi_i + phi_j), transverse force
 //! 6 E I (phi_i + phi_j) / L0^2.
 //!
-//! Breaking (the paper's elliptic rule): with theta_i = atan2(|n x e_i|, n . e_i),
-//! the bond breaks the first step at which (eps / eps_th)^2 + max(theta_i, theta_j) / theta_th >= 1.
-//! Torsion does not enter the rule. With `tension_only`, negative strain counts as zero.
+//! **Shear-deformable (Timoshenko) beams** ([`BeamTheory::Timoshenko`]). The bending energy in
+//! modes, k_b [(3/4)(b_i + b_j)^2 + (1/4)(b_i - b_j)^2], has a symmetric (S-shaped) mode that
+//! carries the transverse force and an antisymmetric (arc) mode that does not. Shear
+//! deformation softens only the first, by 1 / (1 + Phi) with Phi = 12 E_b I_b / (kappa G_b A L0^2)
+//! (kappa the shear coefficient):
+//!   U_bend = k_d (b_i.b_i + b_j.b_j) + k_c b_i.b_j,
+//!   k_d = k_b (4 + Phi) / (4 (1 + Phi)), k_c = k_b (2 - Phi) / (2 (1 + Phi)),
+//! g_i = 2 k_d b_i + k_c b_j, g_j = k_c b_i + 2 k_d b_j. For small angles: end moments
+//! (E I / (L0 (1 + Phi))) ((4 + Phi) phi_i + (2 - Phi) phi_j), transverse force
+//! 6 E I (phi_i + phi_j) / (L0^2 (1 + Phi)), the textbook Timoshenko element. Phi = 0 is the
+//! Euler-Bernoulli beam (k_d = k_c = k_b).
+//!
+//! Breaking (the paper's elliptic rule): the bond breaks the first step at which
+//! (eps / eps_th)^2 + theta / theta_th >= 1. With `tension_only`, negative strain counts as zero.
+//! The angle theta ([`BreakingAngle`]):
+//! - `chord` (the 2008 model paper's definition): max(theta_i, theta_j), theta_i =
+//!   atan2(|n x e_i|, n . e_i), each end's carried axis against the chord; torsion does not enter;
+//! - `relative`: the angle between the two ends' axes, atan2(|e_i x e_j|, e_i . e_j), the relative
+//!   rotation of the ends without twist (zero for an S-shaped bond);
+//! - `chord-and-twist`: sqrt(max(theta_i, theta_j)^2 + psi^2), psi = asin(|s|) the twist.
 
 use glam::DVec3;
 
 use crate::dem::kernels::lanes::{Real, V3};
+pub use crate::params::{BeamTheory, BreakingAngle};
 
 /// Stiffness coefficients of one beam, precomputed from its material and rest length.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BeamStiffness {
     /// Axial rigidity E_b A, N.
     pub axial: f64,
-    /// Bending coefficient k_b = 2 E_b I_b / L0, N m.
+    /// Bending coefficient k_d of b_i.b_i and b_j.b_j, N m: k_b = 2 E_b I_b / L0 for an
+    /// Euler-Bernoulli beam.
     pub bending: f64,
+    /// Bending coefficient k_c of b_i.b_j, N m: k_b for an Euler-Bernoulli beam.
+    pub bending_cross: f64,
     /// Torsional coefficient G_b J / L0, N m.
     pub torsion: f64,
+    /// Whether k_c is its own coefficient (a Timoshenko beam), so the law takes its general form.
+    pub shear: bool,
 }
 
 impl BeamStiffness {
-    /// Coefficients for Young's modulus `e` (Pa), shear modulus `g` (Pa), cross-section diameter
-    /// `d` (m) and rest length `l0` (m).
+    /// Euler-Bernoulli coefficients for Young's modulus `e` (Pa), shear modulus `g` (Pa),
+    /// cross-section diameter `d` (m) and rest length `l0` (m).
     pub fn new(e: f64, g: f64, d: f64, l0: f64) -> Self {
         let area = std::f64::consts::PI * d * d / 4.0;
         let i_b = std::f64::consts::PI * d.powi(4) / 64.0;
         let j = 2.0 * i_b;
+        let k_b = 2.0 * e * i_b / l0;
         Self {
             axial: e * area,
-            bending: 2.0 * e * i_b / l0,
+            bending: k_b,
+            bending_cross: k_b,
             torsion: g * j / l0,
+            shear: false,
         }
     }
+
+    /// The coefficients of `theory`; a Timoshenko beam takes the shear coefficient `kappa`.
+    pub fn of(theory: BeamTheory, e: f64, g: f64, d: f64, l0: f64, kappa: f64) -> Self {
+        let eb = Self::new(e, g, d, l0);
+        match theory {
+            BeamTheory::EulerBernoulli => eb,
+            BeamTheory::Timoshenko => {
+                let phi = shear_parameter(e, g, d, l0, kappa);
+                let k_b = eb.bending;
+                Self {
+                    bending: k_b * (4.0 + phi) / (4.0 * (1.0 + phi)),
+                    bending_cross: k_b * (2.0 - phi) / (2.0 * (1.0 + phi)),
+                    shear: true,
+                    ..eb
+                }
+            }
+        }
+    }
+}
+
+/// Timoshenko's Phi = 12 E I / (kappa G A L0^2) of a circular section of diameter `d`
+/// (I / A = d^2 / 16): 3 E d^2 / (4 kappa G L0^2).
+pub fn shear_parameter(e: f64, g: f64, d: f64, l0: f64, kappa: f64) -> f64 {
+    0.75 * e * d * d / (kappa * g * l0 * l0)
 }
 
 /// Current geometry of a bond: chord and the two end frames, in world coordinates.
@@ -89,6 +139,8 @@ pub struct BeamResponse {
     pub bend_sin: [f64; 2],
     /// cos theta = n . e at ends i and j.
     pub bend_cos: [f64; 2],
+    /// Twist s = n . (y_i x y_j).
+    pub twist: f64,
 }
 
 impl BeamResponse {
@@ -103,20 +155,19 @@ impl BeamResponse {
 /// Evaluates the beam law (forces, torques, energy and breaking measures) for one bond.
 #[inline]
 pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
-    let t = beam_law(
-        &BeamFrames {
-            chord: g.chord.into(),
-            e_i: g.e_i.into(),
-            y_i: g.y_i.into(),
-            e_j: g.e_j.into(),
-            y_j: g.y_j.into(),
-        },
-        l0,
-        1.0 / l0,
-        k.axial,
-        k.bending,
-        k.torsion,
-    );
+    let frames = BeamFrames {
+        chord: g.chord.into(),
+        e_i: g.e_i.into(),
+        y_i: g.y_i.into(),
+        e_j: g.e_j.into(),
+        y_j: g.y_j.into(),
+    };
+    let stiffness = (k.axial, k.bending, k.bending_cross, k.torsion);
+    let t = if k.shear {
+        beam_law::<f64, true>(&frames, l0, 1.0 / l0, stiffness)
+    } else {
+        beam_law::<f64, false>(&frames, l0, 1.0 / l0, stiffness)
+    };
     BeamResponse {
         force_j: t.force_j.into(),
         torque_i: t.torque_i.into(),
@@ -125,6 +176,7 @@ pub fn beam_bond(g: &BeamGeometry, l0: f64, k: &BeamStiffness) -> BeamResponse {
         strain: t.strain,
         bend_sin: t.bend_sin2.map(f64::sqrt),
         bend_cos: t.bend_cos,
+        twist: t.twist,
     }
 }
 
@@ -164,19 +216,21 @@ pub struct BeamTerms<T> {
     pub bend_sin2: [T; 2],
     /// cos theta at i and j.
     pub bend_cos: [T; 2],
+    /// Twist s = n . (y_i x y_j).
+    pub twist: T,
 }
 
-/// The beam law of the module doc, for one bond or for a pack of lanes: `axial` = E_b A,
-/// `bending` = k_b = 2 E_b I_b / L0, `torsion` = G_b J / L0; `inv_l0` = 1 / L0 (stored, so
-/// the step kernel does not divide).
+/// The beam law of the module doc, for one bond or for a pack of lanes, with the stiffnesses
+/// (E_b A, k_d, k_c, G_b J / L0) of [`BeamStiffness`]; `inv_l0` = 1 / L0 (stored, so the step
+/// kernel does not divide). With `SHEAR` the bending energy has its general form
+/// k_d (b_i.b_i + b_j.b_j) + k_c b_i.b_j; without, k_c is not read and the form is the
+/// Euler-Bernoulli k_b (b_i.b_i + b_i.b_j + b_j.b_j) with k_b = k_d.
 #[inline(always)]
-pub fn beam_law<T: Real>(
+pub fn beam_law<T: Real, const SHEAR: bool>(
     g: &BeamFrames<T>,
     l0: T,
     inv_l0: T,
-    axial: T,
-    bending: T,
-    torsion: T,
+    (axial, bending, bending_cross, torsion): (T, T, T, T),
 ) -> BeamTerms<T> {
     let len = g.chord.length();
     let inv_len = T::splat(1.0) / len;
@@ -197,32 +251,57 @@ pub fn beam_law<T: Real>(
     // T_j follows from the balance of angular momentum, T_i + T_j + d x F_j = 0 with
     // d x F_j = -n x P q: T_j = n x P q - T_i. Against the cross products of g_i and g_j
     // this takes about 30 fewer multiplications per bond.
+    //
+    // In the general (SHEAR) form, with alpha = 2 k_d and beta = k_c: a_i = alpha c_i + beta c_j,
+    // a_j = alpha c_j + beta c_i, and T_i's bending part is -alpha c_i b_i - beta c_i b_j -
+    // beta tau n; the Euler-Bernoulli form is alpha = 2 k_b, beta = k_b.
     let two = T::splat(2.0);
     let (c_i, c_j) = (n.dot(g.e_i), n.dot(g.e_j));
-    let kc_i = bending * c_i;
-    let k_tau = bending * g.e_j.dot(b_i);
+    let tau = g.e_j.dot(b_i);
     let h = torsion * s;
-    let bend = b_j.mul_add(
-        bending * c_j.mul_add(two, c_i),
-        b_i.scale(bending * c_i.mul_add(two, c_j)),
-    );
+    let (bend, bending_torque) = if SHEAR {
+        let alpha = two * bending;
+        let bend = b_j.mul_add(
+            c_i.mul_add(bending_cross, alpha * c_j),
+            b_i.scale(c_j.mul_add(bending_cross, alpha * c_i)),
+        );
+        let beta_ci = bending_cross * c_i;
+        let torque = n.mul_add(
+            -(bending_cross * tau),
+            b_j.mul_add(-beta_ci, b_i.scale(-(alpha * c_i))),
+        );
+        (bend, torque)
+    } else {
+        let kc_i = bending * c_i;
+        let bend = b_j.mul_add(
+            bending * c_j.mul_add(two, c_i),
+            b_i.scale(bending * c_i.mul_add(two, c_j)),
+        );
+        let torque = n.mul_add(
+            -(bending * tau),
+            b_j.mul_add(-kc_i, b_i.scale(-(kc_i + kc_i))),
+        );
+        (bend, torque)
+    };
     let q_perp = n.mul_add(-s, yy).mul_add(h, n.cross_fused(bend));
 
     let force_j = q_perp.mul_add(-inv_len, n.scale(-(axial * eps)));
     let yi_yj = g.y_i.dot(g.y_j);
     let w_i = n.mul_add(-yi_yj, g.y_j.scale(n.dot(g.y_i)));
-    let torque_i = w_i.mul_add(
-        -h,
-        n.mul_add(-k_tau, b_j.mul_add(-kc_i, b_i.scale(-(kc_i + kc_i)))),
-    );
+    let torque_i = w_i.mul_add(-h, bending_torque);
     let torque_j = n.cross_fused(q_perp) - torque_i;
 
     let half = T::splat(0.5);
     let (bi2, bj2) = (b_i.dot(b_i), b_j.dot(b_j));
-    let energy = (half * axial * l0 * eps).mul_add(
-        eps,
-        bending.mul_add(bi2 + b_i.dot(b_j) + bj2, half * torsion * s * s),
-    );
+    let stored_bending = if SHEAR {
+        bending.mul_add(
+            bi2 + bj2,
+            bending_cross.mul_add(b_i.dot(b_j), half * torsion * s * s),
+        )
+    } else {
+        bending.mul_add(bi2 + b_i.dot(b_j) + bj2, half * torsion * s * s)
+    };
+    let energy = (half * axial * l0 * eps).mul_add(eps, stored_bending);
     BeamTerms {
         force_j,
         torque_i,
@@ -233,6 +312,7 @@ pub fn beam_law<T: Real>(
         direction: n,
         bend_sin2: [bi2, bj2],
         bend_cos: [c_i, c_j],
+        twist: s,
     }
 }
 
@@ -255,24 +335,88 @@ impl BreakMode {
     }
 }
 
-/// The elliptic breaking rule: `Some(mode)` when (eps / eps_th)^2 + max(theta_i, theta_j) /
-/// theta_th >= 1, with the dominant term, from the exact angles (atan2). The step kernel calls
-/// it only for the lanes [`surely_intact`] does not clear.
+/// The measures of the rule's angle for one bond or for lanes: (sin^2, cos) of two angles,
+/// of which the rule takes the larger, and the twist's sine where the twist enters.
+#[derive(Debug, Clone, Copy)]
+pub struct RuleAngles<T> {
+    /// (sin^2, cos) of each angle.
+    pub ends: [(T, T); 2],
+    /// s = sin psi, for [`BreakingAngle::ChordAndTwist`].
+    pub twist: Option<T>,
+}
+
+impl BreakingAngle {
+    /// The rule's measures at a bond's `frames`, from its law's `terms`.
+    #[inline(always)]
+    pub fn angles<T: Real>(self, frames: &BeamFrames<T>, terms: &BeamTerms<T>) -> RuleAngles<T> {
+        let chord = [
+            (terms.bend_sin2[0], terms.bend_cos[0]),
+            (terms.bend_sin2[1], terms.bend_cos[1]),
+        ];
+        match self {
+            BreakingAngle::Chord => RuleAngles {
+                ends: chord,
+                twist: None,
+            },
+            BreakingAngle::Relative => {
+                let r = frames.e_i.cross(frames.e_j);
+                let end = (r.dot(r), frames.e_i.dot(frames.e_j));
+                RuleAngles {
+                    ends: [end, end],
+                    twist: None,
+                }
+            }
+            BreakingAngle::ChordAndTwist => RuleAngles {
+                ends: chord,
+                twist: Some(terms.twist),
+            },
+        }
+    }
+
+    /// The rule's angle of one bond (rad), from its geometry and its law's response: the
+    /// same value as [`RuleAngles::angle`] of the bond's lanes.
+    pub fn angle(self, g: &BeamGeometry, r: &BeamResponse) -> f64 {
+        match self {
+            BreakingAngle::Chord => r.bending_angle(),
+            BreakingAngle::Relative => g.e_i.cross(g.e_j).length().atan2(g.e_i.dot(g.e_j)),
+            BreakingAngle::ChordAndTwist => r.bending_angle().hypot(twist_angle(r.twist)),
+        }
+    }
+}
+
+/// The twist angle psi = asin(|s|) of the twist measure s.
+fn twist_angle(s: f64) -> f64 {
+    s.abs().min(1.0).asin()
+}
+
+impl RuleAngles<f64> {
+    /// The angle (rad): the larger of atan2(sqrt(sin^2), cos), combined with the twist
+    /// asin(|s|) as sqrt(theta^2 + psi^2) where it enters.
+    pub fn angle(&self) -> f64 {
+        let at = |(s2, c): (f64, f64)| s2.sqrt().atan2(c);
+        let bend = at(self.ends[0]).max(at(self.ends[1]));
+        match self.twist {
+            None => bend,
+            Some(s) => bend.hypot(twist_angle(s)),
+        }
+    }
+}
+
+/// The elliptic breaking rule: `Some(mode)` when (eps / eps_th)^2 + theta / theta_th >= 1 for
+/// the bond's `strain` eps and rule angle `theta` (rad), with the dominant term. The step
+/// kernel calls it only for the lanes [`surely_intact`] does not clear.
 #[inline]
 pub fn breaking_rule(
-    r: &BeamResponse,
+    strain: f64,
+    theta: f64,
     eps_th: f64,
     theta_th: f64,
     tension_only: bool,
 ) -> Option<BreakMode> {
-    let eps = if tension_only {
-        r.strain.max(0.0)
-    } else {
-        r.strain
-    };
+    let eps = if tension_only { strain.max(0.0) } else { strain };
     let a = eps / eps_th;
     let axial = a * a;
-    let bending = r.bending_angle() / theta_th;
+    let bending = theta / theta_th;
     (axial + bending >= 1.0).then_some(if axial >= bending {
         BreakMode::Axial
     } else {
@@ -292,28 +436,29 @@ const RULE_MARGIN: f64 = 1e-12;
 /// A conservative test of the breaking rule with multiplications only, for lanes: positive
 /// only where the bond is certainly intact, that is where
 /// `theta_b / theta_th + (eps / eps_th)^2 < 1 - RULE_MARGIN` for an upper bound theta_b of
-/// both bending angles; zero or negative (or NaN) where [`breaking_rule`] must decide.
+/// the rule's angle; zero or negative (or NaN) where [`breaking_rule`] must decide.
 ///
-/// With s^2 = |n x e|^2 and cos theta = n . e > 0 (theta < pi/2), theta = asin(s) <=
-/// s (1 + K s^2) (`ASIN_SLACK`), 0.2% above theta at theta = 3.5 degrees. Multiplying the
-/// rule by eps_th^2 theta_th and squaring both (positive) sides gives
-/// s^2 (1 + K s^2)^2 c^2 < m^2 with c = eps_th^2 and m = theta_th (c (1 - margin) - eps^2) > 0.
+/// With s^2 = sin^2 theta and cos theta > 0 (theta < pi/2), theta = asin(s) <=
+/// s (1 + K s^2) (`ASIN_SLACK`), 0.2% above theta at theta = 3.5 degrees; so theta^2 is at
+/// most w = s^2 (1 + K s^2)^2, the larger of the two angles' w, plus the twist's where it
+/// enters (theta^2 + psi^2 with psi = asin(|s|)). Multiplying the rule by eps_th^2 theta_th and
+/// squaring both (positive) sides gives w c^2 < m^2 with c = eps_th^2 and
+/// m = theta_th (c (1 - margin) - eps^2) > 0.
 #[inline(always)]
-pub fn surely_intact<T: Real>(
-    strain: T,
-    eps_th: T,
-    theta_th: T,
-    bend_sin2: [T; 2],
-    bend_cos: [T; 2],
-) -> T {
+pub fn surely_intact<T: Real>(strain: T, eps_th: T, theta_th: T, angles: &RuleAngles<T>) -> T {
     let zero = T::splat(0.0);
     let c = eps_th * eps_th;
     let m = theta_th * (c * T::splat(1.0 - RULE_MARGIN) - strain * strain);
-    let end = |s2: T, cos: T| {
+    let bound = |s2: T| {
         let u = T::splat(1.0) + T::splat(ASIN_SLACK) * s2;
-        cos.select_gt(zero, s2 * u * u, T::splat(f64::INFINITY))
+        s2 * u * u
     };
-    let worst = end(bend_sin2[0], bend_cos[0]).max(end(bend_sin2[1], bend_cos[1]));
+    let end = |(s2, cos): (T, T)| cos.select_gt(zero, bound(s2), T::splat(f64::INFINITY));
+    let bend = end(angles.ends[0]).max(end(angles.ends[1]));
+    let worst = match angles.twist {
+        None => bend,
+        Some(s) => bend + bound(s * s),
+    };
     m.select_gt(zero, m * m - worst * (c * c), T::splat(-1.0))
 }
 

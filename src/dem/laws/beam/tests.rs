@@ -3,6 +3,11 @@
 use super::*;
 use glam::DQuat;
 
+/// The rule with the chord angle of a response, as the kernel applies it by default.
+fn chord_rule(r: &BeamResponse, eps_th: f64, theta_th: f64, tension_only: bool) -> Option<BreakMode> {
+    breaking_rule(r.strain, r.bending_angle(), eps_th, theta_th, tension_only)
+}
+
 fn stiffness() -> BeamStiffness {
     BeamStiffness::new(6e9, 6e9, 0.5e-3, 0.5e-3)
 }
@@ -163,21 +168,21 @@ fn breaking_rule_is_the_ellipse() {
         let eps = -eps_th * frac;
         let theta = theta_th * (1.0 - frac * frac);
         assert_eq!(
-            breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, false),
+            chord_rule(&at(eps, theta * 1.000001), eps_th, theta_th, false),
             Some(mode)
         );
         assert_eq!(
-            breaking_rule(&at(eps, theta * 0.999999), eps_th, theta_th, false),
+            chord_rule(&at(eps, theta * 0.999999), eps_th, theta_th, false),
             None
         );
         // In compression with tension_only, only bending counts.
         assert_eq!(
-            breaking_rule(&at(eps, theta * 1.000001), eps_th, theta_th, true),
+            chord_rule(&at(eps, theta * 1.000001), eps_th, theta_th, true),
             None
         );
     }
     assert_eq!(
-        breaking_rule(&at(0.0, 2.0), eps_th, theta_th, false),
+        chord_rule(&at(0.0, 2.0), eps_th, theta_th, false),
         Some(BreakMode::Bending)
     );
 }
@@ -203,10 +208,18 @@ fn surely_intact_is_conservative_and_tight() {
                     bend_cos: c,
                     ..Default::default()
                 };
-                let clear = surely_intact(eps, eps_th, theta_th, s.map(|s| s * s), c) > 0.0;
+                let clear = surely_intact(
+                    eps,
+                    eps_th,
+                    theta_th,
+                    &RuleAngles {
+                        ends: [(s[0] * s[0], c[0]), (s[1] * s[1], c[1])],
+                        twist: None,
+                    },
+                ) > 0.0;
                 if clear {
                     cleared += 1;
-                    assert_eq!(breaking_rule(&r, eps_th, theta_th, false), None);
+                    assert_eq!(chord_rule(&r, eps_th, theta_th, false), None);
                 }
                 let lhs = (eps / eps_th).powi(2) + theta_i.max(theta_j) / theta_th;
                 assert!(clear || lhs > 0.995, "eps {eps}, theta {theta_i} {theta_j}");
@@ -232,7 +245,7 @@ fn bent(eps: f64, theta: [f64; 2]) -> BeamResponse {
 fn breaking_rule_at_its_boundaries() {
     let eps_th = 0.02;
     let rule = |r: &BeamResponse, theta_th: f64, tension_only: bool| {
-        breaking_rule(r, eps_th, theta_th, tension_only)
+        chord_rule(r, eps_th, theta_th, tension_only)
     };
     let flat = |eps| bent(eps, [0.0, 0.0]);
     // Strain term alone, exactly 1: breaks, as axial; one ulp of strain less keeps the bond.

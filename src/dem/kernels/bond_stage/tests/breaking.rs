@@ -79,7 +79,7 @@ fn kernel_breaks_exactly_the_bonds_the_scalar_rule_breaks_with_their_own_thresho
                 &b.stiffness(k),
             );
             let rule =
-                |(eps_th, theta_th): (f64, f64)| breaking_rule(&r, eps_th, theta_th, tension_only);
+                |(eps_th, theta_th): (f64, f64)| breaking_rule(r.strain, r.bending_angle(), eps_th, theta_th, tension_only);
             let got = rule(reference[b.id[k] as usize]);
             // How many slots would come out otherwise with the next slot's thresholds, or
             // with the draws taken in slot order rather than by sample index.
