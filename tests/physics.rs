@@ -843,6 +843,67 @@ fn undamped_ball_conserves_energy() {
     assert!((halves[0] - halves[1]).abs() < 1e-5, "drift {halves:?}");
 }
 
+#[test]
+fn timoshenko_pair_softens_only_the_symmetric_bending_mode() {
+    // The shear-deformable beam divides the S mode's stiffness by 1 + Phi and leaves the arc
+    // mode alone (shatter::dem::laws::beam): the pair's symmetric bending mode has
+    // omega^2 / (1 + Phi) and its antisymmetric one 2 E I / (L I_p), as for Euler-Bernoulli.
+    let mut params = undamped(Params::default());
+    params.interaction.bonded_contacts = false;
+    params.beams.beam_theory = shatter::params::BeamTheory::Timoshenko;
+    let b = &params.beams;
+    let l = D;
+    let phi = shatter::dem::laws::beam::shear_parameter(
+        b.youngs_modulus_pa,
+        b.shear_modulus_pa,
+        b.diameter_m,
+        l,
+        b.shear_coefficient,
+    );
+    assert!(phi > 0.5, "{phi}");
+    let modes = pair_modes(&params, l);
+    let w2 = |name: &str| modes.iter().find(|m| m.0 == name).unwrap().1;
+    let (sym, anti) = (
+        w2("symmetric bending") / (1.0 + phi),
+        w2("antisymmetric bending"),
+    );
+    let period = |symmetric: bool, omega: f64| {
+        let mut p = params.clone();
+        let t_pred = 2.0 * PI / omega;
+        p.run.time_step_s = t_pred / 1000.0;
+        let dt = p.run.time_step_s;
+        let mut sim = Simulation::new(&bonded_pair(DVec3::new(l, 0.0, 0.0), l), &p, 1).unwrap();
+        let (m, i_p) = (sim.particles.mass[0], sim.particles.inertia(0));
+        let w0 = 1e-4 * omega;
+        if symmetric {
+            let u_dot = 2.0 * i_p / (m * l) * w0;
+            sim.particles.w = vec![DVec3::new(0.0, 0.0, w0); 2];
+            sim.particles.v = vec![DVec3::new(0.0, u_dot, 0.0), DVec3::new(0.0, -u_dot, 0.0)];
+        } else {
+            sim.particles.w = vec![DVec3::new(0.0, 0.0, w0), DVec3::new(0.0, 0.0, -w0)];
+        }
+        let (mut t, mut y) = (Vec::new(), Vec::new());
+        for _ in 0..(10.3 * t_pred / dt) as usize {
+            sim.step(BondEnergy::Skip);
+            t.push(sim.time);
+            y.push(sim.particles.w[0].z);
+        }
+        let t_meas = 0.5 * (period(&crossings(&t, &y, true)) + period(&crossings(&t, &y, false)));
+        (t_meas, t_pred)
+    };
+    for (name, symmetric, omega2) in [("symmetric", true, sym), ("antisymmetric", false, anti)] {
+        let (t_meas, t_pred) = period(symmetric, omega2.sqrt());
+        eprintln!(
+            "Timoshenko pair, Phi {phi:.3}: {name} bending period {t_meas:.8e} s vs {t_pred:.8e} s, \
+             rel. err {:.2e}",
+            relative(t_meas, t_pred)
+        );
+        // As for the Euler-Bernoulli modes: Verlet's (omega dt)^2 / 24 and the O(theta^2)
+        // geometric terms are ~1e-6; the softening itself is sqrt(1 + Phi) - 1 > 20%.
+        assert!(relative(t_meas, t_pred) < 1e-4, "{name} bending period");
+    }
+}
+
 /// A 2 mm hcp ball (389 elements, 1902 bonds) fired at `speed` m/s with Table I parameters,
 /// for at most `max_time_s`, thresholds drawn from `seed`.
 fn ball_impact(speed: f64, max_time_s: f64, seed: u64) -> Impact {

@@ -230,7 +230,11 @@ impl Bonds {
         BeamStiffness {
             axial: self.axial[k],
             bending: self.bending[k],
-            bending_cross: self.bending_cross.get(k).copied().unwrap_or(self.bending[k]),
+            bending_cross: self
+                .bending_cross
+                .get(k)
+                .copied()
+                .unwrap_or(self.bending[k]),
             torsion: self.torsion[k],
             shear: self.shear(),
         }
@@ -260,7 +264,8 @@ impl Bonds {
         if stiffness.shear {
             // The first Timoshenko bond: the earlier ones are Euler-Bernoulli (k_c = k_d).
             if self.bending_cross.is_empty() {
-                self.bending_cross.extend_from_slice(&self.bending[..self.bending.len() - 1]);
+                self.bending_cross
+                    .extend_from_slice(&self.bending[..self.bending.len() - 1]);
             }
             self.bending_cross.push(stiffness.bending_cross);
         } else if self.shear() {

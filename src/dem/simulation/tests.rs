@@ -314,3 +314,44 @@ fn threshold_draws_are_pinned_for_a_fixed_seed() {
         assert_eq!(by_id(id as u32), *want, "bond {id}");
     }
 }
+
+#[test]
+fn table_values_as_means_and_shared_draws_reach_the_bonds() {
+    // With `threshold_values = "mean"` the drawn thresholds average to the table values
+    // (within 4 standard errors, sd / mean = 0.124 for m = 10); with shared draws each bond's
+    // two thresholds are its two scales times one variate.
+    let s = hcp_sphere(2.5e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
+    let mut params = Params::default();
+    params.beams.threshold_values = ThresholdValues::Mean;
+    let sim = Simulation::new(&s, &params, 4).unwrap();
+    let b = &sim.bonds;
+    let n = b.len() as f64;
+    let m = params.beams.weibull_shape;
+    let (g1, g2) = (gamma(1.0 + 1.0 / m), gamma(1.0 + 2.0 / m));
+    let se = (g2 / (g1 * g1) - 1.0).sqrt() / n.sqrt();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / n;
+    let strain = mean(&b.strain_threshold) / params.beams.strain_threshold;
+    let bending = mean(&b.bending_threshold) / params.beams.bending_threshold_deg.to_radians();
+    assert!(
+        (strain - 1.0).abs() < 4.0 * se,
+        "strain mean ratio {strain}, se {se}"
+    );
+    assert!(
+        (bending - 1.0).abs() < 4.0 * se,
+        "bending mean ratio {bending}, se {se}"
+    );
+    // The scale reading gives means Gamma(1 + 1/m) = 0.951 of the table values: far outside.
+    assert!((g1 - 1.0).abs() > 10.0 * se);
+
+    params.beams.threshold_draws = ThresholdDraws::Shared;
+    let sim = Simulation::new(&s, &params, 4).unwrap();
+    let b = &sim.bonds;
+    let per = b.bending_threshold[0] / b.strain_threshold[0];
+    assert!((per / (3.5f64.to_radians() / 0.02) - 1.0).abs() < 1e-12);
+    assert!(
+        b.strain_threshold
+            .iter()
+            .zip(&b.bending_threshold)
+            .all(|(e, t)| (t / e / per - 1.0).abs() < 1e-12)
+    );
+}

@@ -100,7 +100,12 @@ impl BondStage<'_> {
             &frames,
             load(&b.rest_length),
             load(&b.inv_rest_length),
-            (load(&b.axial), load(&b.bending), bending_cross, load(&b.torsion)),
+            (
+                load(&b.axial),
+                load(&b.bending),
+                bending_cross,
+                load(&b.torsion),
+            ),
         );
         let slots = GroupSlots { s, i1, i3, j1, j3 };
         let mask = self.breaking::<L, FULL>(base, valid, &slots.s, (&frames, &beam), &load, res);

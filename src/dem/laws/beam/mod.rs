@@ -413,7 +413,11 @@ pub fn breaking_rule(
     theta_th: f64,
     tension_only: bool,
 ) -> Option<BreakMode> {
-    let eps = if tension_only { strain.max(0.0) } else { strain };
+    let eps = if tension_only {
+        strain.max(0.0)
+    } else {
+        strain
+    };
     let a = eps / eps_th;
     let axial = a * a;
     let bending = theta / theta_th;

@@ -4,12 +4,25 @@ use super::*;
 use glam::DQuat;
 
 /// The rule with the chord angle of a response, as the kernel applies it by default.
-fn chord_rule(r: &BeamResponse, eps_th: f64, theta_th: f64, tension_only: bool) -> Option<BreakMode> {
+fn chord_rule(
+    r: &BeamResponse,
+    eps_th: f64,
+    theta_th: f64,
+    tension_only: bool,
+) -> Option<BreakMode> {
     breaking_rule(r.strain, r.bending_angle(), eps_th, theta_th, tension_only)
 }
 
 fn stiffness() -> BeamStiffness {
     BeamStiffness::new(6e9, 6e9, 0.5e-3, 0.5e-3)
+}
+
+/// The Euler-Bernoulli beam and the Timoshenko beam of the same material (Phi = 0.83).
+fn both_theories() -> [BeamStiffness; 2] {
+    [
+        stiffness(),
+        BeamStiffness::of(BeamTheory::Timoshenko, 6e9, 6e9, 0.5e-3, 0.5e-3, 0.9),
+    ]
 }
 
 /// A generic deformed state: two particles with their own rotations.
@@ -44,10 +57,15 @@ fn deformed() -> State {
 
 #[test]
 fn forces_are_minus_energy_gradient() {
-    let k = stiffness();
+    for k in both_theories() {
+        forces_are_minus_energy_gradient_of(&k);
+    }
+}
+
+fn forces_are_minus_energy_gradient_of(k: &BeamStiffness) {
     let l0 = 0.5e-3;
     let s = deformed();
-    let r = beam_bond(&geom(&s), l0, &k);
+    let r = beam_bond(&geom(&s), l0, k);
     let h = 1e-10;
     for axis in 0..3 {
         let mut dx = DVec3::ZERO;
@@ -60,7 +78,7 @@ fn forces_are_minus_energy_gradient() {
             xj: s.xj - dx,
             ..deformed()
         };
-        let du = beam_bond(&geom(&up), l0, &k).energy - beam_bond(&geom(&dn), l0, &k).energy;
+        let du = beam_bond(&geom(&up), l0, k).energy - beam_bond(&geom(&dn), l0, k).energy;
         let fd = -du / (2.0 * h);
         let scale = r.force_j.length();
         assert!(
@@ -73,10 +91,15 @@ fn forces_are_minus_energy_gradient() {
 
 #[test]
 fn torques_are_minus_energy_gradient() {
-    let k = stiffness();
+    for k in both_theories() {
+        torques_are_minus_energy_gradient_of(&k);
+    }
+}
+
+fn torques_are_minus_energy_gradient_of(k: &BeamStiffness) {
     let l0 = 0.5e-3;
     let s = deformed();
-    let r = beam_bond(&geom(&s), l0, &k);
+    let r = beam_bond(&geom(&s), l0, k);
     let h = 1e-7;
     for axis in 0..3 {
         let mut w = DVec3::ZERO;
@@ -106,7 +129,7 @@ fn torques_are_minus_energy_gradient() {
                     },
                 )
             };
-            let du = beam_bond(&geom(&up), l0, &k).energy - beam_bond(&geom(&dn), l0, &k).energy;
+            let du = beam_bond(&geom(&up), l0, k).energy - beam_bond(&geom(&dn), l0, k).energy;
             let fd = -du / (2.0 * h);
             let t = if end == 0 { r.torque_i } else { r.torque_j };
             assert!(
@@ -152,6 +175,154 @@ fn small_angle_limit_is_euler_bernoulli() {
     assert!((r.torque_i.z + 4.0 * e * ib * phi / l).abs() < 1e-4 * 4.0 * e * ib * phi / l);
     assert!((r.torque_j.z + 2.0 * e * ib * phi / l).abs() < 1e-4 * 2.0 * e * ib * phi / l);
     assert!((r.bending_angle() - phi).abs() < 1e-12);
+}
+
+#[test]
+fn small_angle_limit_is_timoshenko() {
+    // End i rotated by phi about z, end j fixed, chord along x: transverse force
+    // 6 E I phi / (L^2 (1 + Phi)) and end moments (E I / (L (1 + Phi)))((4 + Phi) phi,
+    // (2 - Phi) phi), the shear-deformable beam element; Phi = 3 E d^2 / (4 kappa G L^2).
+    let (e, g, d, l, kappa) = (6e9, 3e9, 0.5e-3, 0.5e-3, 0.9);
+    let k = BeamStiffness::of(BeamTheory::Timoshenko, e, g, d, l, kappa);
+    let ib = std::f64::consts::PI * d.powi(4) / 64.0;
+    let area = std::f64::consts::PI * d * d / 4.0;
+    let phi_t = 12.0 * e * ib / (kappa * g * area * l * l);
+    assert!((shear_parameter(e, g, d, l, kappa) / phi_t - 1.0).abs() < 1e-14);
+    assert!(phi_t > 1.5, "{phi_t}: the test wants shear to matter");
+    let phi = 1e-5;
+    let s = State {
+        xi: DVec3::ZERO,
+        xj: DVec3::new(l, 0.0, 0.0),
+        qi: DQuat::from_rotation_z(phi),
+        qj: DQuat::IDENTITY,
+    };
+    let r = beam_bond(&geom(&s), l, &k);
+    let close = |got: f64, want: f64| (got - want).abs() < 1e-4 * want.abs();
+    let f_expect = 6.0 * e * ib * phi / (l * l * (1.0 + phi_t));
+    assert!(
+        close(r.force_j.y, f_expect),
+        "{} vs {f_expect}",
+        r.force_j.y
+    );
+    let m = e * ib * phi / (l * (1.0 + phi_t));
+    assert!(close(-r.torque_i.z, (4.0 + phi_t) * m), "{}", r.torque_i.z);
+    assert!(close(-r.torque_j.z, (2.0 - phi_t) * m), "{}", r.torque_j.z);
+    // An arc (equal and opposite end angles) carries no transverse force: its moment is the
+    // Euler-Bernoulli one, 2 E I phi / L, whatever Phi.
+    let arc = State {
+        qi: DQuat::from_rotation_z(phi),
+        qj: DQuat::from_rotation_z(-phi),
+        ..s
+    };
+    let r = beam_bond(&geom(&arc), l, &k);
+    assert!(r.force_j.y.abs() < 1e-6 * f_expect, "{}", r.force_j.y);
+    assert!(
+        close(-r.torque_i.z, 2.0 * e * ib * phi / l),
+        "{}",
+        r.torque_i.z
+    );
+}
+
+#[test]
+fn the_rule_angles_of_arc_s_shape_and_twist() {
+    let k = stiffness();
+    let l = 0.5e-3;
+    let phi = 0.01;
+    let at = |qi: DQuat, qj: DQuat| {
+        let s = State {
+            xi: DVec3::ZERO,
+            xj: DVec3::new(l, 0.0, 0.0),
+            qi,
+            qj,
+        };
+        let g = geom(&s);
+        let r = beam_bond(&g, l, &k);
+        [
+            BreakingAngle::Chord,
+            BreakingAngle::Relative,
+            BreakingAngle::ChordAndTwist,
+        ]
+        .map(|a| a.angle(&g, &r))
+    };
+    let close = |got: [f64; 3], want: [f64; 3]| (0..3).all(|k| (got[k] - want[k]).abs() < 1e-12);
+    // An arc: each end at phi to the chord, 2 phi apart.
+    let arc = at(DQuat::from_rotation_z(phi), DQuat::from_rotation_z(-phi));
+    assert!(close(arc, [phi, 2.0 * phi, phi]), "{arc:?}");
+    // An S: both ends turned alike, parallel to each other.
+    let s = at(DQuat::from_rotation_z(phi), DQuat::from_rotation_z(phi));
+    assert!(close(s, [phi, 0.0, phi]), "{s:?}");
+    // A twist about the chord alone enters only the twist reading.
+    let t = at(DQuat::from_rotation_x(phi), DQuat::IDENTITY);
+    assert!(close(t, [0.0, 0.0, phi]), "{t:?}");
+    // Bending and twist together: sqrt(theta^2 + psi^2) (the twist measure s is exact here:
+    // the end axes stay on the chord).
+    let both = at(
+        DQuat::from_rotation_z(phi) * DQuat::from_rotation_x(phi),
+        DQuat::IDENTITY,
+    );
+    assert!((both[2] - phi.hypot(phi)).abs() < 1e-6 * phi, "{both:?}");
+}
+
+#[test]
+fn surely_intact_bounds_every_angle_reading() {
+    // Random bonds near the rule's boundary: wherever the bound clears a bond, the exact rule
+    // keeps it, for each reading, in lanes as in f64.
+    let (eps_th, theta_th) = (0.02, 3.5f64.to_radians());
+    let l = 0.5e-3;
+    let k = stiffness();
+    let mut cleared = [0; 3];
+    for n in 0..20_000u32 {
+        let f = |m: u32| {
+            ((n.wrapping_mul(2_654_435_761).wrapping_add(m * 40_503)) % 10_007) as f64 / 10_007.0
+                - 0.5
+        };
+        let a = 2.0 * theta_th;
+        let s = State {
+            xi: DVec3::ZERO,
+            xj: DVec3::new(l * (1.0 + 0.04 * f(1)), 0.0, 0.0),
+            qi: DQuat::from_scaled_axis(DVec3::new(f(2), f(3), f(4)) * a),
+            qj: DQuat::from_scaled_axis(DVec3::new(f(5), f(6), f(7)) * a),
+        };
+        let g = geom(&s);
+        let r = beam_bond(&g, l, &k);
+        let frames = BeamFrames {
+            chord: g.chord.into(),
+            e_i: g.e_i.into(),
+            y_i: g.y_i.into(),
+            e_j: g.e_j.into(),
+            y_j: g.y_j.into(),
+        };
+        let t = beam_law::<f64, false>(
+            &frames,
+            l,
+            1.0 / l,
+            (k.axial, k.bending, k.bending, k.torsion),
+        );
+        for (c, kind) in [
+            BreakingAngle::Chord,
+            BreakingAngle::Relative,
+            BreakingAngle::ChordAndTwist,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let angles = kind.angles(&frames, &t);
+            let theta = kind.angle(&g, &r);
+            assert!(
+                (angles.angle() - theta).abs() <= 1e-15 * theta.max(1e-3),
+                "{kind:?}"
+            );
+            if surely_intact(r.strain, eps_th, theta_th, &angles) > 0.0 {
+                cleared[c] += 1;
+                assert_eq!(
+                    breaking_rule(r.strain, theta, eps_th, theta_th, false),
+                    None
+                );
+            }
+        }
+    }
+    // The bound is tight enough to clear most intact bonds of each reading.
+    assert!(cleared.iter().all(|&c| c > 2_000), "{cleared:?}");
 }
 
 #[test]

@@ -3,6 +3,7 @@
 
 use super::*;
 use crate::dem::laws::beam::beam_bond;
+use crate::dem::laws::beam::{BeamTheory, BreakingAngle};
 use crate::dem::simulation::tests::{MATERIALS, SEED, mixed_ball, params_of, reference_thresholds};
 use crate::isa::Isa;
 
@@ -53,8 +54,17 @@ fn kernel_breaks_exactly_the_bonds_the_scalar_rule_breaks_with_their_own_thresho
     let c = ContactCoefficients::new(3e9, 0.2, 3e9, 0.2, 1e-4, 1e-4, 1.0);
     let dt = 1e-8;
     let mut sets = Vec::new();
-    for tension_only in [false, true] {
-        let params = params_of(&MATERIALS, tension_only);
+    // Each model reading the kernel takes: the beam law's two forms, the rule's three angles.
+    let readings = [
+        (false, BeamTheory::EulerBernoulli, BreakingAngle::Chord),
+        (true, BeamTheory::EulerBernoulli, BreakingAngle::Chord),
+        (false, BeamTheory::Timoshenko, BreakingAngle::Relative),
+        (true, BeamTheory::Timoshenko, BreakingAngle::ChordAndTwist),
+    ];
+    for (tension_only, theory, angle) in readings {
+        let mut params = params_of(&MATERIALS, tension_only);
+        params.beams.beam_theory = theory;
+        params.beams.breaking_angle = angle;
         let mut sim = Simulation::new(&s, &params, SEED).unwrap();
         sim.particles.perturb(1.2e-5, 0.03);
         for k in (0..sim.bonds.len()).step_by(7) {
@@ -73,13 +83,12 @@ fn kernel_breaks_exactly_the_bonds_the_scalar_rule_breaks_with_their_own_thresho
             if b.broken[k] {
                 continue;
             }
-            let r = beam_bond(
-                &b.geometry(k, &p.x, &p.q),
-                b.rest_length[k],
-                &b.stiffness(k),
-            );
-            let rule =
-                |(eps_th, theta_th): (f64, f64)| breaking_rule(r.strain, r.bending_angle(), eps_th, theta_th, tension_only);
+            let g = b.geometry(k, &p.x, &p.q);
+            let r = beam_bond(&g, b.rest_length[k], &b.stiffness(k));
+            let theta = angle.angle(&g, &r);
+            let rule = |(eps_th, theta_th): (f64, f64)| {
+                breaking_rule(r.strain, theta, eps_th, theta_th, tension_only)
+            };
             let got = rule(reference[b.id[k] as usize]);
             // How many slots would come out otherwise with the next slot's thresholds, or
             // with the draws taken in slot order rather than by sample index.
@@ -112,6 +121,7 @@ fn kernel_breaks_exactly_the_bonds_the_scalar_rule_breaks_with_their_own_thresho
         assert!(labels_broken.iter().all(|&n| n >= 10), "{labels_broken:?}");
         assert!(next_slot >= 20 && sample_order >= 20);
         assert_eq!(compressed == 0, tension_only);
+        assert_eq!(b.shear(), theory == BeamTheory::Timoshenko);
 
         for (name, isa) in paths() {
             let stage = BondStage::new(p, b, &c, &params, dt, isa);

@@ -11,10 +11,11 @@ use crate::sample::crystalline::hcp_sphere;
 
 mod breaking;
 
-/// A deformed, spinning, partly overlapping hcp ball with some slots broken.
-fn scene() -> (Simulation, ContactCoefficients) {
+/// A deformed, spinning, partly overlapping hcp ball with the bonds of `params` and some
+/// slots broken.
+fn scene_of(params: &Params) -> (Simulation, ContactCoefficients) {
     let s = hcp_sphere(1.6e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
-    let mut sim = Simulation::new(&s, &Params::default(), 9).unwrap();
+    let mut sim = Simulation::new(&s, params, 9).unwrap();
     sim.particles.perturb(1e-5, 0.025);
     for k in (0..sim.bonds.len()).step_by(7) {
         sim.bonds.broken[k] = true;
@@ -59,11 +60,21 @@ fn evaluate_rows(np: usize, run: impl FnOnce(Sums) -> ChunkResult) -> (Vec<u64>,
 
 #[test]
 fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
-    let (sim, c) = scene();
+    let mut timoshenko = Params::default();
+    timoshenko.beams.beam_theory = crate::params::BeamTheory::Timoshenko;
+    timoshenko.beams.breaking_angle = crate::params::BreakingAngle::ChordAndTwist;
+    for model in [Params::default(), timoshenko] {
+        simd_lanes_are_bit_identical_with(&model);
+    }
+}
+
+/// The kernel's paths against each other and the scalar laws, with the beams of `model`.
+fn simd_lanes_are_bit_identical_with(model: &Params) {
+    let (sim, c) = scene_of(model);
     let p = &sim.particles;
     let np = p.len();
     for bonded_contacts in [true, false] {
-        let mut params = Params::default();
+        let mut params = model.clone();
         params.interaction.bonded_contacts = bonded_contacts;
         // The kernel that sums the bond energy with contacts, the other one without.
         let stage = BondStage {
