@@ -32,9 +32,14 @@ use glam::{DQuat, DVec3};
 use crate::dem::kernels::contact_stage::lane_contact;
 use crate::dem::kernels::incidence::{EndForce, prefetch_line};
 use crate::dem::kernels::lanes::{F4, Lanes, Row, V3, flat3, flat4, quat, vec3};
-use crate::dem::laws::beam::{BeamFrames, BreakMode, beam_law, breaking_rule, surely_intact};
+use crate::dem::laws::beam::{
+    BeamFrames, BreakMode, BreakingAngle, RuleAngles, beam_law, breaking_rule, surely_intact,
+};
 use crate::dem::laws::hertz::ContactCoefficients;
 use crate::dem::state::{Bonds, Particles, bond_normal};
+use crate::isa::Isa;
+#[cfg(target_arch = "x86_64")]
+use crate::isa::Level;
 use crate::params::Params;
 
 /// How many slots ahead the kernel prefetches its second ends' particle data (x, q, v, w):
@@ -42,6 +47,7 @@ use crate::params::Params;
 /// "Stage 3").
 const PREFETCH_SLOTS: usize = 16;
 
+mod group;
 mod lane_sums;
 mod layout;
 
@@ -92,11 +98,15 @@ pub struct BondStage<'a> {
     pub bonded_contacts: bool,
     /// Breaking rule counts only tension.
     pub tension_only: bool,
+    /// The breaking rule's angle.
+    pub angle: BreakingAngle,
     /// Time step (0 when priming the forces): weights the half-step release of broken bonds.
     pub dt: f64,
     /// Also sum the energy of the bonds intact after the stage ([`ChunkResult::bond_energy`];
     /// off by default: that kernel issues 2.3% more instructions, `kernel_bench 2.5 50 energy`).
     pub sum_energy: bool,
+    /// The lane path.
+    pub isa: Isa,
 }
 
 /// The particles a chunk owns as first ends, and where their summed shares go.
@@ -178,14 +188,15 @@ pub struct ChunkResult {
 }
 
 impl<'a> BondStage<'a> {
-    /// The stage over `particles` and `bonds` with the run's switches; `dt` weighs the release
-    /// of broken bonds (0 when priming the forces).
+    /// The stage over `particles` and `bonds` with the run's switches, on the lane path
+    /// `isa`; `dt` weighs the release of broken bonds (0 when priming the forces).
     pub fn new(
         particles: &'a Particles,
         bonds: &'a Bonds,
         contact: &'a ContactCoefficients,
         params: &Params,
         dt: f64,
+        isa: Isa,
     ) -> Self {
         Self {
             x: &particles.x,
@@ -197,31 +208,26 @@ impl<'a> BondStage<'a> {
             contact,
             bonded_contacts: params.interaction.bonded_contacts,
             tension_only: params.beams.tension_only,
+            angle: params.beams.breaking_angle,
             dt,
             sum_energy: false,
+            isa,
         }
     }
 
-    /// Evaluates slots `first..first + n`, with the widest SIMD the CPU has, into `sums`
+    /// Evaluates slots `first..first + n`, on the lane path `isa`, into `sums`
     /// (slots sorted by first end, [`chunk_bounds`]; in the buffer layout the owned particles
     /// must include every first end of these slots and `out` hold `n` entries).
     pub fn run_chunk(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("avx512vl")
-            {
-                // SAFETY: the CPU supports AVX-512 F and VL (so AVX2), checked just above.
-                return unsafe { self.run_chunk_avx512(first, n, sums) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-                return unsafe { self.run_chunk_avx2(first, n, sums) };
-            }
+        match self.isa.level() {
+            // SAFETY: an Isa at this level exists only where the CPU has it (crate::isa).
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512 => unsafe { self.run_chunk_avx512(first, n, sums) },
+            // SAFETY: as above.
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2 => unsafe { self.run_chunk_avx2(first, n, sums) },
+            _ => self.chunk::<F4>(first, n, sums),
         }
-        self.chunk::<F4>(first, n, sums)
     }
 
     /// AVX2: four lanes in one register.
@@ -236,11 +242,6 @@ impl<'a> BondStage<'a> {
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     fn run_chunk_avx512(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
         self.chunk::<crate::dem::kernels::lanes::F8Avx512>(first, n, sums)
-    }
-
-    /// The portable path, for testing the SIMD ones against.
-    pub fn run_chunk_portable(&self, first: usize, n: usize, sums: Sums) -> ChunkResult {
-        self.chunk::<F4>(first, n, sums)
     }
 
     #[inline(always)]
@@ -306,11 +307,7 @@ impl<'a> BondStage<'a> {
                     rows: &mut rows,
                 };
                 let acc = (&mut res, &mut lane_sums, &mut ends);
-                if self.sum_energy {
-                    self.slots::<L, true>(first, n, Some(out), acc);
-                } else {
-                    self.slots::<L, false>(first, n, Some(out), acc);
-                }
+                self.slots_of::<L>(first, n, Some(out), acc);
                 ends.finish(owned);
                 ROWS.set(rows);
             }
@@ -318,11 +315,7 @@ impl<'a> BondStage<'a> {
                 rows.fill(Row::default());
                 let mut ends = EndSums { first: p0, rows };
                 let acc = (&mut res, &mut lane_sums, &mut ends);
-                if self.sum_energy {
-                    self.slots::<L, true>(first, n, None, acc);
-                } else {
-                    self.slots::<L, false>(first, n, None, acc);
-                }
+                self.slots_of::<L>(first, n, None, acc);
             }
         }
         res.contact_energy = lane_sums.energy.iter().sum();
@@ -331,11 +324,29 @@ impl<'a> BondStage<'a> {
         res
     }
 
+    /// [`Self::slots`] with the kernel of the run's switches: the bond energy's sum, and the
+    /// beam law's general (Timoshenko) form where the bonds have it.
+    #[inline(always)]
+    fn slots_of<L: Lanes>(
+        &self,
+        first: usize,
+        n: usize,
+        out: Option<&mut [EndForce]>,
+        acc: (&mut ChunkResult, &mut LaneSums, &mut EndSums),
+    ) {
+        match (self.sum_energy, self.bonds.shear()) {
+            (true, true) => self.slots::<L, true, true>(first, n, out, acc),
+            (true, false) => self.slots::<L, true, false>(first, n, out, acc),
+            (false, true) => self.slots::<L, false, true>(first, n, out, acc),
+            (false, false) => self.slots::<L, false, false>(first, n, out, acc),
+        }
+    }
+
     /// The chunk's `n` slots, group by group; second-end shares into `out` where given, else
     /// into `ends`; with `ENERGY`, the intact bonds' energy into the sums too (a kernel of its
     /// own: a test of [`Self::sum_energy`] in every group cost 2.3% more instructions).
     #[inline(always)]
-    fn slots<L: Lanes, const ENERGY: bool>(
+    fn slots<L: Lanes, const ENERGY: bool, const SHEAR: bool>(
         &self,
         first: usize,
         n: usize,
@@ -362,206 +373,11 @@ impl<'a> BondStage<'a> {
             let at_sum = k % LaneSums::WIDTH;
             let acc = (&mut *res, &mut *sums, &mut *ends);
             if valid == L::N {
-                self.group::<L, true, ENERGY>(first + k, valid, group, acc, at_sum);
+                self.group::<L, true, ENERGY, SHEAR>(first + k, valid, group, acc, at_sum);
             } else {
-                self.group::<L, false, ENERGY>(first + k, valid, group, acc, at_sum);
+                self.group::<L, false, ENERGY, SHEAR>(first + k, valid, group, acc, at_sum);
             }
             k += L::N;
         }
-    }
-
-    /// Slots `base..base + valid` (1 to `L::N` of them): the second ends' shares into `out`
-    /// (`valid` entries) where given, else into `ends`. A `FULL` group loads its per-bond data
-    /// with one vector load per quantity; a short one repeats its last slot in the lanes past
-    /// `valid`, whose results are discarded.
-    #[inline(always)]
-    fn group<L: Lanes, const FULL: bool, const ENERGY: bool>(
-        &self,
-        base: usize,
-        valid: usize,
-        out: Option<&mut [EndForce]>,
-        (res, sums, ends): (&mut ChunkResult, &mut LaneSums, &mut EndSums),
-        at_sum: usize,
-    ) {
-        debug_assert!(valid == L::N || !FULL);
-        // A constant in a FULL group, for the lane loops below to unroll.
-        let valid = if FULL { L::N } else { valid };
-        let b = self.bonds;
-        let s: L::Arr<usize> = L::lanes(|l| base + l.min(valid - 1));
-        // SAFETY (loads): `chunk` asserted base + valid <= b.len() and every array's
-        // length; a FULL group has all L::N slots in range.
-        let load = |v: &[f64]| -> L {
-            if FULL {
-                unsafe { L::load(v, base) }
-            } else {
-                L::from_array(L::lanes(|l| at(v, s[l])))
-            }
-        };
-        let axis = V3::new(load(&b.axis.x), load(&b.axis.y), load(&b.axis.z));
-        let normal = bond_normal(axis);
-        let offsets = |p: &[u32], stride: usize| end_offsets::<L, FULL>(p, base, &s, stride);
-        let (i1, i3, i4) = (offsets(&b.i, 1), offsets(&b.i, 3), offsets(&b.i, 4));
-        let (j1, j3, j4) = (offsets(&b.j, 1), offsets(&b.j, 3), offsets(&b.j, 4));
-        // SAFETY (all gathers): `chunk` asserted every bond end below the particle count and
-        // the flattened arrays' lengths below i32::MAX.
-        let q_flat = flat4(self.q);
-        let (ei, yi) = rotate_pair(unsafe { quat::<L>(q_flat, i4) }, axis, normal);
-        let (ej, yj) = rotate_pair(unsafe { quat::<L>(q_flat, j4) }, axis, normal);
-        let xi: V3<L> = unsafe { vec3(flat3(self.x), i3) };
-        let xj: V3<L> = unsafe { vec3(flat3(self.x), j3) };
-        let frames = BeamFrames {
-            chord: xj - xi,
-            e_i: ei,
-            y_i: yi,
-            e_j: ej,
-            y_j: yj,
-        };
-        let beam = beam_law(
-            &frames,
-            load(&b.rest_length),
-            load(&b.inv_rest_length),
-            load(&b.axial),
-            load(&b.bending),
-            load(&b.torsion),
-        );
-
-        // Breaking: a conservative bound of the rule in lanes, with multiplications only; the
-        // exact rule, with its atan2, only for lanes the bound does not clear.
-        let zero = L::splat(0.0);
-        let strain = if self.tension_only {
-            beam.strain.max(zero)
-        } else {
-            beam.strain
-        };
-        let clear = surely_intact(
-            strain,
-            load(&b.strain_threshold),
-            load(&b.bending_threshold),
-            beam.bend_sin2,
-            beam.bend_cos,
-        );
-        let was_broken: L::Arr<bool> = L::lanes(|l| at(&b.broken, s[l]));
-        let none_broken = if FULL {
-            // SAFETY: a FULL group has slots base..base + L::N in range.
-            !unsafe { any_set(&b.broken, base, L::N) }
-        } else {
-            !(0..L::N).any(|l| was_broken[l])
-        };
-        // The common group: every slot intact and cleared by the bound, no lane to visit.
-        let all_on = none_broken && clear.all_positive();
-        let on = if all_on {
-            L::splat(1.0)
-        } else {
-            let clear = clear.to_array();
-            let mut beam_on = L::lanes(|_| 0.0);
-            for l in 0..valid {
-                if was_broken[l] {
-                    continue;
-                }
-                if clear[l] > 0.0 {
-                    beam_on[l] = 1.0;
-                    continue;
-                }
-                let r = lane(&beam, l);
-                let (eps_th, theta_th) = (
-                    at(&b.strain_threshold, s[l]),
-                    at(&b.bending_threshold, s[l]),
-                );
-                match breaking_rule(&r, eps_th, theta_th, self.tension_only) {
-                    None => beam_on[l] = 1.0,
-                    Some(mode) => {
-                        let (i, j) = (at(&b.i, s[l]) as usize, at(&b.j, s[l]) as usize);
-                        let power = r.force_j.dot(self.v[j] - self.v[i])
-                            + r.torque_i.dot(self.w[i])
-                            + r.torque_j.dot(self.w[j]);
-                        res.released += r.energy + 0.5 * self.dt * power;
-                        res.broke.push((s[l] as u32, mode));
-                    }
-                }
-            }
-            L::from_array(beam_on)
-        };
-
-        // Contact of the slot's pair, evaluated at zero overlap where there is none and masked.
-        let ri = unsafe { L::gather_at(self.radius, i1, 0) };
-        let rj = unsafe { L::gather_at(self.radius, j1, 0) };
-        let overlap = ri + rj - beam.length;
-        let allowed = if FULL && self.bonded_contacts {
-            L::splat(1.0)
-        } else {
-            L::from_array(L::lanes(|l| {
-                if l < valid && (self.bonded_contacts || was_broken[l]) {
-                    1.0
-                } else {
-                    0.0
-                }
-            }))
-        };
-        let active = overlap.select_gt(zero, allowed, zero);
-        // The beam's share: `on` is 0 or 1, so multiplying by it keeps or zeroes a term
-        // exactly, and a group with every beam on skips the products.
-        let beam_share = |v: V3<L>| if all_on { v } else { v.scale(on) };
-        if ENERGY {
-            // The energy of the bonds that stay intact (a select, not a product: a broken
-            // slot's energy need not be finite).
-            let stored = if all_on {
-                beam.energy
-            } else {
-                on.select_gt(zero, beam.energy, zero)
-            };
-            sums.add_bond::<L, FULL>(at_sum, valid, stored);
-        }
-        let beam_terms = (
-            beam_share(beam.force_j),
-            beam_share(beam.torque_i),
-            beam_share(beam.torque_j),
-        );
-        let (force, t_i, t_j) = if active.any_positive() {
-            // Active lanes overlap (overlap > 0), the others get xi = 0.
-            let xi_ = active.select_gt(zero, overlap, zero);
-            // SAFETY: as for the gathers above.
-            let c = unsafe {
-                lane_contact(
-                    beam.direction,
-                    xi_,
-                    (ri, rj),
-                    (i3, j3),
-                    (self.v, self.w),
-                    self.contact,
-                )
-            };
-            // A lane with no contact has xi = 0, where `contact_law` returns exact zeros: the
-            // values a product by its mask of 0 would give, so no mask is applied.
-            sums.add::<L, FULL>(at_sum, valid, c.energy, c.dissipation);
-            res.contacts += active.count_positive();
-            (
-                beam_terms.0 + c.force_j,
-                beam_terms.1 + c.torque_i,
-                beam_terms.2 + c.torque_j,
-            )
-        } else {
-            beam_terms
-        };
-        let first_ends = L::lanes(|l| at(&b.i, s[l]) as usize);
-        match out {
-            Some(out) if FULL => {
-                const _: () = assert!(std::mem::size_of::<EndForce>() == 48);
-                // SAFETY: a FULL group's `out` holds L::N entries of six f64 each (EndForce
-                // is repr(C), two DVec3 of three f64).
-                unsafe { L::store_pairs(force, t_j, out.as_mut_ptr().cast::<f64>()) };
-            }
-            Some(out) => {
-                let (force_l, t_j) = (force.unpack(), t_j.unpack());
-                for (l, slot) in out.iter_mut().enumerate() {
-                    slot.force = force_l[l];
-                    slot.torque = t_j[l];
-                }
-            }
-            None => {
-                let second_ends = L::lanes(|l| at(&b.j, s[l]) as usize);
-                ends.sub::<L>(second_ends, -force, -t_j, valid);
-            }
-        }
-        ends.sub::<L>(first_ends, force, -t_i, valid);
     }
 }

@@ -5,15 +5,17 @@ use glam::DQuat;
 use super::*;
 use crate::dem::Simulation;
 use crate::dem::kernels::incidence::PairForce;
+use crate::isa::Isa;
 use crate::params::Params;
 use crate::sample::crystalline::hcp_sphere;
 
 mod breaking;
 
-/// A deformed, spinning, partly overlapping hcp ball with some slots broken.
-fn scene() -> (Simulation, ContactCoefficients) {
+/// A deformed, spinning, partly overlapping hcp ball with the bonds of `params` and some
+/// slots broken.
+fn scene_of(params: &Params) -> (Simulation, ContactCoefficients) {
     let s = hcp_sphere(1.6e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
-    let mut sim = Simulation::new(&s, &Params::default(), 9).unwrap();
+    let mut sim = Simulation::new(&s, params, 9).unwrap();
     sim.particles.perturb(1e-5, 0.025);
     for k in (0..sim.bonds.len()).step_by(7) {
         sim.bonds.broken[k] = true;
@@ -58,32 +60,44 @@ fn evaluate_rows(np: usize, run: impl FnOnce(Sums) -> ChunkResult) -> (Vec<u64>,
 
 #[test]
 fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
-    let (sim, c) = scene();
+    let mut timoshenko = Params::default();
+    timoshenko.beams.beam_theory = crate::params::BeamTheory::Timoshenko;
+    timoshenko.beams.breaking_angle = crate::params::BreakingAngle::ChordAndTwist;
+    for model in [Params::default(), timoshenko] {
+        simd_lanes_are_bit_identical_with(&model);
+    }
+}
+
+/// The kernel's paths against each other and the scalar laws, with the beams of `model`.
+fn simd_lanes_are_bit_identical_with(model: &Params) {
+    let (sim, c) = scene_of(model);
     let p = &sim.particles;
     let np = p.len();
     for bonded_contacts in [true, false] {
-        let mut params = Params::default();
+        let mut params = model.clone();
         params.interaction.bonded_contacts = bonded_contacts;
         // The kernel that sums the bond energy with contacts, the other one without.
         let stage = BondStage {
             sum_energy: bonded_contacts,
-            ..BondStage::new(p, &sim.bonds, &c, &params, 1e-8)
+            ..BondStage::new(p, &sim.bonds, &c, &params, 1e-8, Isa::portable())
         };
         // An odd length exercises the padded last group.
         let n = sim.bonds.len() - 3;
-        let (fast, f_fast, t_fast, rf) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
-        let (portable, f_port, t_port, rp) = evaluate(n, np, |w| stage.run_chunk_portable(0, n, w));
-        assert_eq!(fast, portable);
-        assert_eq!((&f_fast, &t_fast), (&f_port, &t_port));
-        // The AVX2 path too, where the CPU has it (the dispatcher may have taken AVX-512).
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            let (avx2, f_avx2, t_avx2, ra) =
-                evaluate(n, np, |w| unsafe { stage.run_chunk_avx2(0, n, w) });
-            assert_eq!(avx2, portable);
-            assert_eq!((&f_avx2, &t_avx2), (&f_port, &t_port));
+        let (portable, f_port, t_port, rp) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
+        // Every wider path this CPU has, through the dispatch; the widest is `fast` below.
+        let widest = BondStage {
+            isa: Isa::detect(),
+            ..stage
+        };
+        let (fast, f_fast, t_fast, rf) = evaluate(n, np, |w| widest.run_chunk(0, n, w));
+        for name in ["avx2", "avx512"] {
+            let stage = BondStage {
+                isa: Isa::at_most(name).unwrap(),
+                ..stage
+            };
+            let (got, f_got, t_got, ra) = evaluate(n, np, |w| stage.run_chunk(0, n, w));
+            assert_eq!(got, portable, "{name}");
+            assert_eq!((&f_got, &t_got), (&f_port, &t_port), "{name}");
             assert_eq!(ra.broke, rp.broke);
             assert_eq!(ra.released.to_bits(), rp.released.to_bits());
             assert_eq!(ra.contact_energy.to_bits(), rp.contact_energy.to_bits());
@@ -185,16 +199,14 @@ fn simd_lanes_are_bit_identical_to_portable_lanes_and_scalar_laws() {
 
         // The rows layout: the same bits on every path, and each particle's row the sum of
         // its first-end sums and its second-end shares (in another order, so to rounding).
-        let (rows_fast, rr) = evaluate_rows(np, |w| stage.run_chunk(0, n, w));
-        let (rows_port, _) = evaluate_rows(np, |w| stage.run_chunk_portable(0, n, w));
+        let (rows_fast, rr) = evaluate_rows(np, |w| widest.run_chunk(0, n, w));
+        let (rows_port, _) = evaluate_rows(np, |w| stage.run_chunk(0, n, w));
         assert_eq!(rows_fast, rows_port);
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: AVX2 and FMA are available, checked just above.
-            let (rows_avx2, _) = evaluate_rows(np, |w| unsafe { stage.run_chunk_avx2(0, n, w) });
-            assert_eq!(rows_avx2, rows_port);
-        }
+        let avx2 = BondStage {
+            isa: Isa::at_most("avx2").unwrap(),
+            ..stage
+        };
+        assert_eq!(evaluate_rows(np, |w| avx2.run_chunk(0, n, w)).0, rows_port);
         assert_eq!(rr.broke, rf.broke);
         assert_eq!(rr.contacts, rf.contacts);
         assert_eq!(rr.contact_energy.to_bits(), rf.contact_energy.to_bits());
