@@ -16,6 +16,7 @@ pub mod ensemble_stats;
 pub mod figures;
 pub mod fits;
 pub mod fragments;
+pub mod lattice;
 pub mod maps;
 pub mod report;
 pub mod stress;

@@ -11,6 +11,7 @@ macro_rules! say {
 mod bench;
 mod campaign;
 mod impact;
+mod lattice;
 mod render;
 mod sample;
 
@@ -48,6 +49,8 @@ enum Command {
     Render(render::RenderArgs),
     /// Write one self-contained DIR/report.html for a run or campaign folder.
     Report(render::ReportArgs),
+    /// Elastic constants and ideal tensile strength of the crystalline hcp lattice.
+    Lattice(lattice::LatticeArgs),
 }
 
 /// Most worker threads `--threads` accepts: beyond it a typo, not a machine.
@@ -91,5 +94,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(a) => campaign::analyze(a),
         Command::Render(a) => render::run(a),
         Command::Report(a) => render::report(a),
+        Command::Lattice(a) => lattice::run(a),
     })
 }

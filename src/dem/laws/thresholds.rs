@@ -14,6 +14,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Weibull};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::params::{BeamParams, ThresholdDraws, ThresholdValues};
 use crate::{Error, Result};
 
 /// Weibull scales (the table values) and shape of the two thresholds.
@@ -27,6 +28,23 @@ pub struct ThresholdLaw {
     pub shape: f64,
     /// One draw for both thresholds of a bond.
     pub shared: bool,
+}
+
+impl ThresholdLaw {
+    /// The law of a bond material: its table thresholds read as scales or as means
+    /// (lambda = mean / Gamma(1 + 1/m)), drawn independently or shared.
+    pub fn of(beams: &BeamParams) -> Self {
+        let per_scale = match beams.threshold_values {
+            ThresholdValues::Scale => 1.0,
+            ThresholdValues::Mean => 1.0 / gamma(1.0 + 1.0 / beams.weibull_shape),
+        };
+        Self {
+            strain_scale: beams.strain_threshold * per_scale,
+            bending_scale: beams.bending_threshold_deg.to_radians() * per_scale,
+            shape: beams.weibull_shape,
+            shared: beams.threshold_draws == ThresholdDraws::Shared,
+        }
+    }
 }
 
 /// Draws `(eps_th, theta_th)` for `n` bonds from the realization `seed`.

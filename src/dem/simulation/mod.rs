@@ -26,10 +26,10 @@ use crate::dem::laws::stability::{
     CriticalStep, bond_frequency, contact_frequency, contact_overlap, damped_critical_step,
     damping_rate,
 };
-use crate::dem::laws::thresholds::{ThresholdLaw, draw_thresholds_by_class, gamma};
+use crate::dem::laws::thresholds::{ThresholdLaw, draw_thresholds_by_class};
 use crate::dem::state::{Bonds, Particles};
 use crate::isa::Isa;
-use crate::params::{Params, ThresholdDraws, ThresholdValues};
+use crate::params::Params;
 use crate::spatial::{Drift, VerletList};
 use crate::specimen::{BondLabel, Sample};
 use crate::{Error, Result};
@@ -261,19 +261,7 @@ impl Simulation {
         let particles = Particles::from_sample(sample, params.elements.density_kg_m3);
         // Each bond label has its own material ([bonds.<label>] over [beams]).
         let materials = BondLabel::ALL.map(|l| params.bonds.resolve(&params.beams, l));
-        let laws = materials.each_ref().map(|m| {
-            // Table values that are the means give the scale lambda = mean / Gamma(1 + 1/m).
-            let per_scale = match m.threshold_values {
-                ThresholdValues::Scale => 1.0,
-                ThresholdValues::Mean => 1.0 / gamma(1.0 + 1.0 / m.weibull_shape),
-            };
-            ThresholdLaw {
-                strain_scale: m.strain_threshold * per_scale,
-                bending_scale: m.bending_threshold_deg.to_radians() * per_scale,
-                shape: m.weibull_shape,
-                shared: m.threshold_draws == ThresholdDraws::Shared,
-            }
-        });
+        let laws = materials.each_ref().map(ThresholdLaw::of);
         let class: Vec<usize> = sample.bonds.iter().map(|b| b.label as usize).collect();
         let thresholds = draw_thresholds_by_class(&laws, &class, seed)?;
         // Slots in ascending (i, j), as the bond kernel's first-end sums need; each keeps its

@@ -8,6 +8,7 @@ use glam::{DQuat, DVec3};
 
 use super::*;
 use crate::dem::laws::thresholds::gamma;
+use crate::params::{ThresholdDraws, ThresholdValues};
 use crate::sample::crystalline::hcp_sphere;
 use crate::specimen::{Phase, SampleBond};
 
