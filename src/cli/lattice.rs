@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use shatter::analysis::lattice::block::Block;
 use shatter::analysis::lattice::{Lattice, LatticeProperties, Strength};
 
 use super::sample::load_params;
@@ -19,9 +20,50 @@ pub struct LatticeArgs {
     /// Also write the numbers (SI units) as JSON to this file.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Cells of the periodic block with drawn thresholds, along a1, a2 and c ("0" skips the
+    /// block's tension tests).
+    #[arg(long, default_value = "8,8,5")]
+    block: String,
+    /// Realizations of the block's thresholds: seeds 1 to N.
+    #[arg(long, default_value_t = 3)]
+    realizations: u64,
+}
+
+/// The block's cells from "n1,n2,n3", or `None` for "0".
+fn parse_block(text: &str) -> anyhow::Result<Option<[usize; 3]>> {
+    if text.trim() == "0" {
+        return Ok(None);
+    }
+    let v: Vec<usize> = text
+        .split(',')
+        .map(|p| p.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "--block {text:?} is invalid: expected three cell counts \"n1,n2,n3\" or 0"
+            )
+        })?;
+    let cells: [usize; 3] = v.try_into().map_err(|_| {
+        anyhow::anyhow!("--block {text:?} is invalid: expected three cell counts \"n1,n2,n3\" or 0")
+    })?;
+    Ok(Some(cells))
+}
+
+/// The mean and standard deviation of `v`.
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (m, var.sqrt())
 }
 
 pub fn run(a: LatticeArgs) -> anyhow::Result<()> {
+    let cells = parse_block(&a.block)?;
+    anyhow::ensure!(
+        (1..=1000).contains(&a.realizations),
+        "--realizations {} is invalid: expected 1 to 1000",
+        a.realizations
+    );
     let params = load_params(&a.params)?;
     let lattice = Lattice::of(&params)?;
     let p = LatticeProperties::of(&lattice)?;
@@ -69,6 +111,42 @@ pub fn run(a: LatticeArgs) -> anyhow::Result<()> {
         "periodic cell against the lattice sum: largest difference {:.1e} of the largest constant",
         p.sum_deviation()
     ));
+    let mut blocks = Vec::new();
+    if let Some(cells) = cells {
+        let block = Block::new(&lattice, cells)?;
+        for (axis, name) in [(0, "a1"), (2, "c")] {
+            let tests = (1..=a.realizations)
+                .map(|seed| block.tension_drawn(axis, seed))
+                .collect::<shatter::Result<Vec<_>>>()?;
+            let (s, s_sd) = mean_sd(&tests.iter().map(|t| t.strength).collect::<Vec<_>>());
+            let strain = mean_sd(&tests.iter().map(|t| t.strain_at_peak).collect::<Vec<_>>()).0;
+            let broken: usize = tests.iter().map(|t| t.broken_at_peak).sum();
+            let bending: usize = tests.iter().map(|t| t.bending_at_peak).sum();
+            let per = |k: usize| k as f64 / (tests.len() * block.len()) as f64;
+            say(format_args!(
+                "block of {cells:?} cells ({} bonds), drawn thresholds, {} realizations: tensile \
+                 strength along {name} {:.1} +- {:.1} MPa at a strain of {strain:.5}, {:.2}% of the \
+                 bonds broken at the peak ({:.0}% of them in bending)",
+                block.len(),
+                tests.len(),
+                s * 1e-6,
+                s_sd * 1e-6,
+                100.0 * per(broken),
+                100.0 * bending as f64 / broken.max(1) as f64,
+            ));
+            blocks.push(serde_json::json!({
+                "axis": name,
+                "cells": cells,
+                "bonds": block.len(),
+                "seeds": (1..=a.realizations).collect::<Vec<_>>(),
+                "strength_pa": tests.iter().map(|t| t.strength).collect::<Vec<_>>(),
+                "strain_at_peak": tests.iter().map(|t| t.strain_at_peak).collect::<Vec<_>>(),
+                "broken_at_peak": tests.iter().map(|t| t.broken_at_peak).collect::<Vec<_>>(),
+                "bending_at_peak": tests.iter().map(|t| t.bending_at_peak).collect::<Vec<_>>(),
+                "young_pa": tests[0].young,
+            }));
+        }
+    }
     if let Some(path) = &a.json {
         let strength = |s: &Strength| {
             serde_json::json!({
@@ -98,6 +176,7 @@ pub fn run(a: LatticeArgs) -> anyhow::Result<()> {
             "wave_speed_a_m_s": e.wave_speed_a,
             "strength_a": strength(&p.strength_a),
             "strength_c": strength(&p.strength_c),
+            "block_tension": blocks,
         });
         std::fs::write(path, serde_json::to_string_pretty(&doc)? + "\n")
             .map_err(|err| anyhow::anyhow!("cannot write {}: {err}", path.display()))?;

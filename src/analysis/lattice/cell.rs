@@ -26,6 +26,8 @@ pub struct CellBond {
     pub t: usize,
     /// The chord at rest, m.
     pub rest: DVec3,
+    /// The second end's cell, counted in lattice vectors from the first end's.
+    pub image: [i32; 3],
 }
 
 /// The cell's sites (A, B) and lattice vectors for spacing `a`.
@@ -61,7 +63,12 @@ pub fn bonds(a: f64) -> Vec<CellBond> {
                     .find(|c| c.abs() > 1e-9 * a)
                     .is_some_and(|&c| c > 0.0);
                 if ((rest.length() - a).abs() < 1e-9 * a) && (s < t || positive) {
-                    out.push(CellBond { s, t, rest });
+                    out.push(CellBond {
+                        s,
+                        t,
+                        rest,
+                        image: n,
+                    });
                 }
             }
         }

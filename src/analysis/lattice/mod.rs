@@ -34,6 +34,7 @@
 //! strength without disorder; the Weibull spread of a sample's thresholds makes a real block
 //! weaker.
 
+pub mod block;
 pub mod cell;
 pub mod sum;
 #[cfg(test)]

@@ -22,8 +22,9 @@ use super::{Lattice, strain_tensor};
 use crate::params::BeamTheory;
 use crate::{Error, Result};
 
-/// The 12 x 12 element matrix of a bond of `lattice`'s material and length `l`.
-fn element(lattice: &Lattice, l: f64) -> SMatrix<f64, 12, 12> {
+/// The 12 x 12 element matrix of a bond of `lattice`'s material and length `l`, in the bond's
+/// frame.
+pub fn element(lattice: &Lattice, l: f64) -> SMatrix<f64, 12, 12> {
     let b = &lattice.beams;
     let (e, g, d) = (b.youngs_modulus_pa, b.shear_modulus_pa, b.diameter_m);
     let area = std::f64::consts::PI * d * d / 4.0;
@@ -62,22 +63,26 @@ fn element(lattice: &Lattice, l: f64) -> SMatrix<f64, 12, 12> {
     k
 }
 
+/// World to the frame of a bond along the unit `n` (x along the bond).
+pub fn frame(n: glam::DVec3) -> Matrix3<f64> {
+    let p = n.any_orthonormal_vector();
+    let q = n.cross(p);
+    #[rustfmt::skip]
+    let m = Matrix3::new(
+        n.x, n.y, n.z,
+        p.x, p.y, p.z,
+        q.x, q.y, q.z,
+    );
+    m
+}
+
 /// The lattice sum's stiffness C (Voigt, Pa).
 pub fn stiffness(lattice: &Lattice) -> Result<Matrix6<f64>> {
     let a = lattice.spacing;
     let k = element(lattice, a);
     let mut h = SMatrix::<f64, 15, 15>::zeros();
     for bond in bonds(a) {
-        let n = bond.rest / a;
-        let p = n.any_orthonormal_vector();
-        let q = n.cross(p);
-        // World to the bond's frame (x along the bond).
-        #[rustfmt::skip]
-        let frame = Matrix3::new(
-            n.x, n.y, n.z,
-            p.x, p.y, p.z,
-            q.x, q.y, q.z,
-        );
+        let frame = frame(bond.rest / a);
         // Rows: the element's 12 dofs; columns: z.
         let mut b = SMatrix::<f64, 12, 15>::zeros();
         for j in 0..6 {

@@ -137,3 +137,57 @@ fn the_crystalline_label_sets_the_lattice() {
     let twice = 2.0 * Lattice::of(&Params::default()).unwrap().stiffness.axial;
     assert!((l.stiffness.axial / twice - 1.0).abs() < 1e-12);
 }
+
+#[test]
+fn the_intact_block_has_the_cell_s_young_modulus() {
+    // The block is the cell repeated with its own periodic wrap: under uniaxial stress its
+    // modulus along a1 and along c is the cell's, up to the solver's tolerance.
+    let l = Lattice::of(&params(BeamTheory::Timoshenko, 2.5e9)).unwrap();
+    let e = Elastic::of(&sum::stiffness(&l).unwrap(), l.bulk_density()).unwrap();
+    let block = block::Block::new(&l, [3, 3, 2]).unwrap();
+    let th = vec![(1.0, 1.0); block.len()];
+    for (axis, want) in [(0, e.young_a), (2, e.young_c)] {
+        let t = block.tension(axis, &th).unwrap();
+        assert!(
+            (t.young / want - 1.0).abs() < 1e-8,
+            "axis {axis}: {} vs {want}",
+            t.young
+        );
+    }
+}
+
+#[test]
+fn a_block_without_disorder_first_breaks_at_the_ideal_strength() {
+    // Every bond at the scales: along a1 the bonds parallel to the load break first, in pure
+    // tension, when the pulled strain reaches eps_th (the linear block's stress E eps_th).
+    let l = Lattice::of(&Params::default()).unwrap();
+    let block = block::Block::new(&l, [3, 3, 2]).unwrap();
+    let law = ThresholdLaw::of(&l.beams);
+    let th = vec![(law.strain_scale, law.bending_scale); block.len()];
+    let t = block.tension(0, &th).unwrap();
+    let want = t.young * law.strain_scale;
+    assert!(
+        (t.stresses[0] / want - 1.0).abs() < 1e-6,
+        "{} vs {want}",
+        t.stresses[0]
+    );
+    assert_eq!(t.bending_at_peak, 0);
+}
+
+#[test]
+fn a_drawn_block_separates_and_repeats_its_bits() {
+    let l = Lattice::of(&Params::default()).unwrap();
+    let block = block::Block::new(&l, [3, 3, 2]).unwrap();
+    let t = block.tension_drawn(0, 7).unwrap();
+    assert_eq!(t, block.tension_drawn(0, 7).unwrap());
+    assert_ne!(t.stresses, block.tension_drawn(0, 8).unwrap().stresses);
+    // The test ends past the peak: the last break's stress is under half the strength.
+    assert!(*t.stresses.last().unwrap() < 0.5 * t.strength);
+    assert!(t.broken_at_peak >= 1 && t.broken > t.broken_at_peak);
+}
+
+#[test]
+fn a_block_needs_two_cells_each_way() {
+    let l = Lattice::of(&Params::default()).unwrap();
+    assert!(block::Block::new(&l, [1, 3, 3]).is_err());
+}
