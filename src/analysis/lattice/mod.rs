@@ -20,7 +20,7 @@
 //!   nine internal coordinates q, and the internal ones condensed out:
 //!   C = (H_ee - H_eq H_qq^-1 H_qe) / V.
 //!
-//! Contacts do not enter: touching neighbours at rest have zero Hertz stiffness.
+//! Contacts do not enter: touching neighbors at rest have zero Hertz stiffness.
 //!
 //! The engineering constants follow from the compliance S = C^-1: E_i = 1 / S_ii,
 //! nu_ij = -S_ij / S_ii (contraction along j under tension along i), G = 1 / S_44, 1 / S_66, the

@@ -34,7 +34,7 @@ pub(crate) struct Material {
 /// The materials of [`mixed_ball`], in label order. Between any two labels the strain scales
 /// differ by at least 25% and the bending scales by at least 30%, so a bond given another
 /// label's law shows in the per-label means; the shapes (3 to 8) spread the draws of one label
-/// by 15-35%, so neighbouring slots of one label have different thresholds too.
+/// by 15-35%, so neighboring slots of one label have different thresholds too.
 pub(crate) const MATERIALS: [Material; 4] = [
     Material {
         label: BondLabel::Crystalline,
@@ -100,7 +100,7 @@ pub(crate) fn params_of(materials: &[Material; 4], tension_only: bool) -> Params
 
 /// An hcp ball (about 1,000 bonds) whose bonds carry all four labels, drawn at random per
 /// bond, and are listed in a shuffled order, so that the slot sort moves nearly every bond and
-/// neighbouring slots mostly have different labels. (The phases do not match the labels:
+/// neighboring slots mostly have different labels. (The phases do not match the labels:
 /// the engine reads only the labels.)
 pub(crate) fn mixed_ball() -> Sample {
     let mut s = hcp_sphere(1.6e-3, 0.5e-3, DQuat::IDENTITY).unwrap();
