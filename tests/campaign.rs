@@ -522,7 +522,8 @@ fn export_writes_one_row_per_run() {
     assert_eq!(
         bh[5..],
         [
-            "seq", "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond"
+            "seq", "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond", "x0", "y0",
+            "z0"
         ]
     );
     assert_eq!(breaks.len(), n_break);
@@ -565,7 +566,7 @@ fn export_writes_one_row_per_run() {
             "breaks.csv",
             format!(
                 "SELECT {run_key}, b.seq, b.time_s, b.x, b.y, b.z, b.nx, b.ny, b.nz, b.label, \
-                 b.mode, b.bond FROM breaks b JOIN runs r ON r.id = b.run_id \
+                 b.mode, b.bond, b.x0, b.y0, b.z0 FROM breaks b JOIN runs r ON r.id = b.run_id \
                  ORDER BY {key}, b.seq"
             ),
             n_break,

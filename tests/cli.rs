@@ -431,7 +431,7 @@ fn impact_writes_five_consistent_files() {
     assert_eq!(
         bh,
         [
-            "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond"
+            "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond", "x0", "y0", "z0"
         ]
     );
     assert_eq!(br.len(), broken);

@@ -1306,14 +1306,18 @@ fn fragment_centre_of_mass_and_velocity_weigh_unequal_masses() {
     assert_eq!(f[2].velocity, v[5]);
 }
 
-/// Reads `broken_bonds.csv` in `dir`: per row (time, midpoint, direction, label, mode, bond).
-fn read_break_rows(dir: &std::path::Path) -> Vec<(f64, DVec3, DVec3, String, String, u32)> {
+/// One row of `broken_bonds.csv`: time, midpoint, direction, label, mode, bond, initial
+/// midpoint.
+type BreakRow = (f64, DVec3, DVec3, String, String, u32, DVec3);
+
+/// Reads `broken_bonds.csv` in `dir`.
+fn read_break_rows(dir: &std::path::Path) -> Vec<BreakRow> {
     let path = dir.join("broken_bonds.csv");
     let mut r = csv::Reader::from_path(&path).unwrap();
     assert_eq!(
         r.headers().unwrap().iter().collect::<Vec<_>>(),
         [
-            "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond"
+            "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond", "x0", "y0", "z0"
         ]
     );
     r.records()
@@ -1327,6 +1331,7 @@ fn read_break_rows(dir: &std::path::Path) -> Vec<(f64, DVec3, DVec3, String, Str
                 rec[7].to_string(),
                 rec[8].to_string(),
                 rec[9].parse().unwrap(),
+                DVec3::new(f(10), f(11), f(12)),
             )
         })
         .collect()
@@ -1398,7 +1403,7 @@ fn pulled_pairs_break_where_and_when_the_axial_law_says() {
     let rows = read_break_rows(tmp.path());
     assert_eq!(rows.len(), 2);
     for (row, (t_b, c, n, bond)) in rows.iter().zip(expected) {
-        let (time, mid, dir, label, mode, id) = row;
+        let (time, mid, dir, label, mode, id, _) = row;
         eprintln!(
             "break of bond {id}: t {time:.9e} s (closed form {t_b:.9e} s, dt {dt:.3e} s); \
              midpoint off by {:.2e} m, direction by {:.2e}",
@@ -1471,8 +1476,55 @@ fn impact_break_records_hold_the_bond_midpoint_and_chord_at_the_break() {
                 e.direction,
                 e.label.as_str().to_string(),
                 e.mode.as_str().to_string(),
-                e.bond
+                e.bond,
+                e.initial_midpoint
             )
         );
     }
+}
+
+#[test]
+fn impact_break_records_hold_the_bond_midpoint_in_the_launched_sample() {
+    // A 2 mm ball turned by 30, 20 and 10 degrees about x, y and z, at 120 m/s: each break's
+    // initial midpoint is its bond's midpoint in the sample as launched, in the sample's own
+    // frame: the given sample's midpoint turned about its centroid, with the centroid on the
+    // impact axis (x = y = 0). Computed here from the sample given, not from the engine's state.
+    let sample = hcp_ball(2e-3, DVec3::new(1e-3, -2e-3, 5e-3));
+    let (ax, ay, az) = (30f64.to_radians(), 20f64.to_radians(), 10f64.to_radians());
+    let q = DQuat::from_rotation_z(az) * DQuat::from_rotation_y(ay) * DQuat::from_rotation_x(ax);
+    let mut params = Params::default();
+    params.run.max_time_s = 1e-4;
+    let mut impact = Impact::prepare(&sample, &params, ImpactSpeed::Velocity(120.0), q, 5).unwrap();
+    let sim = &mut impact.sim;
+    let launched = sim.initial_positions().to_vec();
+    assert_eq!(launched, sim.particles.x);
+    let c0 = sample.centroid();
+    let c = launched.iter().copied().sum::<DVec3>() / launched.len() as f64;
+    // Coordinates of a few mm carry ~4e-19 m per rounding, and a centroid sums ~1,200 of them
+    // (a sum of ~6 m): its rounding is ~1e-17 m, which 1e-16 m bounds.
+    assert!(c.x.abs() < 1e-16 && c.y.abs() < 1e-16, "centroid {c}");
+    for _ in 0..2000 {
+        sim.step(BondEnergy::Skip);
+    }
+    assert!(sim.breaks.len() > 50, "only {} breaks", sim.breaks.len());
+    let mut moved = 0.0f64;
+    for e in &sim.breaks {
+        let b = &sample.bonds[e.bond as usize];
+        let (i, j) = (b.i as usize, b.j as usize);
+        assert_eq!(
+            e.initial_midpoint,
+            0.5 * (launched[i] + launched[j]),
+            "{e:?}"
+        );
+        let expected = c + q * (0.5 * (sample.position[i] + sample.position[j]) - c0);
+        // Two routes to one point that differ by the two centroids' rounding (above): 1e-16 m,
+        // where a wrong frame (unturned, or off the axis) would be off by 1e-4 m or more.
+        assert!(
+            (e.initial_midpoint - expected).length() < 1e-16,
+            "{e:?} vs {expected}"
+        );
+        moved = moved.max((e.midpoint - e.initial_midpoint).length());
+    }
+    // The records are not the positions at the break: by then the ball has moved.
+    assert!(moved > 1e-5, "largest move {moved:e} m");
 }

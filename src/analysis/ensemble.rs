@@ -2,8 +2,12 @@
 //!
 //! Positions and directions are in the impact frame: the impact axis is z (the sample moves
 //! towards -z onto the plate z = 0) and passes through x = y = 0, the sample's centroid at
-//! launch. The campaign database (`campaign::db`) writes and reads these records; the analysis
-//! (`analysis::stats` and friends) consumes them.
+//! launch. A break's initial position is its bond's midpoint at t = 0, in the sample at rest as
+//! it was launched (turned by the run's orientation, centred on the axis, just above the plate):
+//! the sample's own frame, in which the impact axis is z. Until the first contact the sample
+//! only moves rigidly along -z, so this is also where the bond sat just before the impact. The
+//! campaign database (`campaign::db`) writes and reads these records; the analysis
+//! (`analysis::ensemble_stats` and friends) consumes them.
 
 use glam::DVec3;
 
@@ -18,6 +22,9 @@ pub struct BreakRecord {
     pub position: DVec3,
     /// Unit chord direction i -> j at the break.
     pub direction: DVec3,
+    /// Bond midpoint at t = 0, m (the sample's own frame); `None` where the database predates
+    /// its recording.
+    pub initial_position: Option<DVec3>,
     /// The bond's label.
     pub label: BondLabel,
 }

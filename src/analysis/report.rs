@@ -28,7 +28,9 @@ use super::ensemble_stats::{
     EnergyPoint, FRAGMENTED_BELOW, SampleGroup, energy_points, group_by_sample,
 };
 use super::fits::{FitOutcome, POWER_LAW_MAX_MASS, PowerLawFit, fit_power_law};
-use super::maps::{BrokenBondMap, MAP_BINS, broken_bond_map, map_half_width};
+use super::maps::{
+    BrokenBondMap, MAP_BINS, bond_spacing, broken_bond_map, has_initial_positions, map_half_width,
+};
 use super::{figures, tables};
 use crate::{Error, Result};
 
@@ -128,6 +130,8 @@ pub struct Methods {
     pub astrom_fixed_tau: f64,
     /// Åström fit, in words.
     pub astrom_fit: &'static str,
+    /// Broken-bond maps, in words.
+    pub broken_bond_map: &'static str,
     /// Cells per side of a broken-bond map.
     pub map_bins: usize,
     /// Meridional: normal elevation below this, degrees.
@@ -155,6 +159,12 @@ impl Default for Methods {
             astrom_fit: "Levenberg-Marquardt on sqrt(count)(ln F_model - ln F), bin-averaged \
                 model; parameters ln C, logit beta, 1/m0, 1/m1 (absolute values), tau; \
                 covariance chi2/dof (J^T J)^-1",
+            broken_bond_map: "each broken bond at its initial position (its midpoint at t = 0, \
+                in the sample as launched: turned by the orientation, centred on the impact axis \
+                z) projected on the x-y plane; square cells over +-R, R the largest distance of \
+                such a position from the axis among the sample's breaks; each break spread by a \
+                Gaussian of one bond spacing (4/3 pi R^3 / bonds)^(1/3), integrated over the \
+                cells; probability per cell",
             map_bins: MAP_BINS,
             meridional_max_elevation_deg: MERIDIONAL_MAX_ELEVATION_DEG,
             azimuthal_min_elevation_deg: AZIMUTHAL_MIN_ELEVATION_DEG,
@@ -189,6 +199,15 @@ pub fn analyze_sample(group: &SampleGroup, notes: &mut Vec<String>) -> SampleAna
     }
     let m_single = single_element_mass(group.records());
     let half_width = map_half_width(group.records());
+    let n_bonds = group.records().map(|r| r.n_bonds).max().unwrap_or(0);
+    let kernel = bond_spacing(half_width, n_bonds);
+    let mapped = has_initial_positions(group.records());
+    if !mapped && group.records().any(|r| !r.breaks.is_empty()) {
+        notes.push(format!(
+            "{name}: the broken bonds carry no initial positions (a campaign database of layout \
+             1); no broken-bond maps"
+        ));
+    }
     let mut chosen = Vec::new();
     if let Some(i) = kc.and_then(|kc| group.nearest_energy(kc.kc_j)) {
         chosen.push((EnergyChoice::NearKc, i));
@@ -232,7 +251,10 @@ pub fn analyze_sample(group: &SampleGroup, notes: &mut Vec<String>) -> SampleAna
             }
             None => notes.push(format!("{name}: no fragment masses at K = {k} J; no F(m)")),
         }
-        match broken_bond_map(runs, *k, half_width, MAP_BINS) {
+        if !mapped {
+            continue;
+        }
+        match broken_bond_map(runs, *k, half_width, MAP_BINS, kernel) {
             Some(map) => maps.push(MapEntry { which, map }),
             None => notes.push(format!("{name}: no broken bonds at K = {k} J; no map")),
         }

@@ -1,6 +1,6 @@
 //! Tests of [`super::write_analysis`] on synthetic campaigns: three samples with a sigmoid
 //! largest-fragment curve, power-law fragment masses quantised to whole elements, and isotropic
-//! breaks in a sphere; plus degenerate inputs.
+//! breaks of bonds that sat in a ball and broke in flight; plus degenerate inputs.
 
 use glam::DVec3;
 use rand::{RngExt, SeedableRng};
@@ -49,19 +49,28 @@ fn synthetic_run(
                 rng.random::<f64>() - 0.5,
                 rng.random::<f64>() - 0.5,
             );
-            let pos = DVec3::new(
-                8e-3 * (rng.random::<f64>() - 0.5),
-                if i % 2 == 0 {
-                    1e-4
-                } else {
-                    8e-3 * (rng.random::<f64>() - 0.5)
-                },
-                5e-3 * rng.random::<f64>(),
-            );
+            // Where the bond sat: in a 4 mm ball, every other one on the crack plane y = 0; where it broke: up to 30 mm away, as in a flying fragment.
+            let initial = loop {
+                let p = DVec3::new(
+                    2.0 * rng.random::<f64>() - 1.0,
+                    2.0 * rng.random::<f64>() - 1.0,
+                    2.0 * rng.random::<f64>() - 1.0,
+                );
+                if p.length() <= 1.0 {
+                    break 4e-3 * p;
+                }
+            };
+            let initial = if i % 2 == 0 {
+                DVec3::new(initial.x, 0.0, initial.z)
+            } else {
+                initial
+            };
+            let flight = 3e-2 * rng.random::<f64>() * dir.normalize_or_zero();
             BreakRecord {
                 time_s: 1e-6 * i as f64,
-                position: pos,
+                position: initial + flight,
                 direction: dir,
+                initial_position: Some(initial),
                 label: BondLabel::Amorphous,
             }
         })
@@ -157,6 +166,13 @@ fn write_analysis_writes_every_file() {
         let pl = s.mass_distributions[0].power_law.ok().unwrap();
         assert!((pl.tau - 1.7).abs() < 0.2, "{}: {pl:?}", s.sample);
         assert_eq!(s.maps.len(), 2);
+        // The maps span the 4 mm ball the bonds sat in, not the 30 mm their breaks reach: 3%
+        // of a ball lies farther than 0.95 R from its axis, (1 - 0.95^2)^(3/2), so among the
+        // sample's > 10^4 breaks some do (all miss with probability e^-300).
+        for m in &s.maps {
+            let r = m.map.half_width_m;
+            assert!(r <= 4e-3 && r > 3.8e-3, "{}: half-width {r}", s.sample);
+        }
     }
     assert!(
         a.notes.iter().all(|n| !n.contains("figure")),
@@ -220,4 +236,36 @@ fn degenerate_input_does_not_panic() {
     let fit = &a.samples[0].mass_distributions[0];
     assert!(fit.power_law.ok().is_none());
     assert!(fit.astrom_fixed_tau.as_ref().unwrap().ok().is_none());
+}
+
+#[test]
+fn breaks_without_initial_positions_are_not_mapped() {
+    // Records of a database that predates the initial midpoints: every statistic but the maps,
+    // and a note that says why there are none.
+    let mut recs = synthetic_campaign();
+    for r in &mut recs {
+        for b in &mut r.breaks {
+            b.initial_position = None;
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let a = write_analysis(&recs, dir.path()).unwrap();
+    for s in &a.samples {
+        assert!(s.maps.is_empty(), "{}", s.sample);
+        assert!(s.critical_energy.is_some() && !s.crack_planes.is_empty());
+        assert!(
+            a.notes
+                .iter()
+                .any(|n| n.starts_with(&s.sample) && n.contains("no initial positions")),
+            "{}: {:?}",
+            s.sample,
+            a.notes
+        );
+    }
+    assert!(!a.files.contains(&format!("{FIG8}.png")));
+    assert!(
+        a.notes
+            .iter()
+            .any(|n| n.contains(FIG8) && n.contains("skipped"))
+    );
 }

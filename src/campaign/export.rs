@@ -6,7 +6,8 @@
 //! - `fragments.csv`: `sample, kind, energy_j, realization, seed, rank, n_particles, mass_kg,
 //!   mass_fraction`, one row per fragment of every successful run, largest first (rank 0).
 //! - `breaks.csv`: `sample, kind, energy_j, realization, seed, seq, time_s, x, y, z, nx, ny,
-//!   nz, label, mode, bond`, one row per broken bond, in breaking order.
+//!   nz, label, mode, bond, x0, y0, z0`, one row per broken bond, in breaking order (`x0, y0,
+//!   z0`, the bond's midpoint at t = 0, only from a database that records it).
 //!
 //! Rows are ordered by sample, energy and realization. Reals are written in Rust's shortest
 //! round-trip form, so the CSV holds exactly the stored values.
@@ -31,9 +32,14 @@ pub fn export(dir: &Path) -> Result<Vec<(PathBuf, usize)>> {
         "SELECT {KEY}, f.rank, f.n_particles, f.mass_kg, f.mass_fraction FROM fragments f \
          JOIN runs r ON r.id = f.run_id ORDER BY {ORDER}, f.rank"
     );
+    let initial = if db.has_initial_midpoints() {
+        ", b.x0, b.y0, b.z0"
+    } else {
+        ""
+    };
     let breaks = format!(
         "SELECT {KEY}, b.seq, b.time_s, b.x, b.y, b.z, b.nx, b.ny, b.nz, b.label, b.mode, \
-         b.bond FROM breaks b JOIN runs r ON r.id = b.run_id ORDER BY {ORDER}, b.seq"
+         b.bond{initial} FROM breaks b JOIN runs r ON r.id = b.run_id ORDER BY {ORDER}, b.seq"
     );
     [
         ("runs.csv", runs),

@@ -7,9 +7,10 @@
 //!   rows are flushed as they are written, so an interrupted run keeps what it computed.
 //! - `fragments.csv`: `id, n_particles, mass_kg, mass_fraction, com_x, com_y, com_z, v_x, v_y,
 //!   v_z`, largest fragment first (id 0).
-//! - `broken_bonds.csv`: `time_s, x, y, z, nx, ny, nz, label, mode, bond`: bond midpoint and unit
-//!   chord direction at the break, its label, the dominant term of the rule (`axial` or
-//!   `bending`) and the bond's row in the sample's bonds.
+//! - `broken_bonds.csv`: `time_s, x, y, z, nx, ny, nz, label, mode, bond, x0, y0, z0`: bond
+//!   midpoint and unit chord direction at the break, its label, the dominant term of the rule
+//!   (`axial` or `bending`), the bond's row in the sample's bonds, and the bond's midpoint at
+//!   t = 0 (in the sample as launched: turned by the orientation, centred on the impact axis).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -185,7 +186,7 @@ pub fn write_breaks(dir: &Path, breaks: &[BreakEvent]) -> Result<()> {
     let path = dir.join("broken_bonds.csv");
     let mut w = csv::Writer::from_writer(create(&path)?);
     w.write_record([
-        "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond",
+        "time_s", "x", "y", "z", "nx", "ny", "nz", "label", "mode", "bond", "x0", "y0", "z0",
     ])
     .map_err(|e| csv_err(&path, e))?;
     for b in breaks {
@@ -196,6 +197,12 @@ pub fn write_breaks(dir: &Path, breaks: &[BreakEvent]) -> Result<()> {
         rec.push(b.label.as_str().to_string());
         rec.push(b.mode.as_str().to_string());
         rec.push(b.bond.to_string());
+        rec.extend(
+            b.initial_midpoint
+                .to_array()
+                .iter()
+                .map(|c| format!("{c:e}")),
+        );
         w.write_record(&rec).map_err(|e| csv_err(&path, e))?;
     }
     w.flush().map_err(|e| Error::io(&path, e))

@@ -131,7 +131,8 @@ pub fn write_figures(
     }
     let rows = samples.iter().filter(|s| !s.maps.is_empty()).count();
     if rows > 0 {
-        save_figure!(dir, FIG8, (1000, 440 * rows as u32), files, notes, |root| {
+        let (w, h) = maps::PANEL_PX;
+        save_figure!(dir, FIG8, (2 * w, h * rows as u32), files, notes, |root| {
             maps::fig8(&root, samples)
         });
     } else {

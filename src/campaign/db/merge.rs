@@ -37,6 +37,9 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport> {
         .iter()
         .map(|d| CampaignDb::open(&d.join(DB_FILE)))
         .collect::<Result<Vec<_>>>()?;
+    for db in &dbs {
+        db.require_current_layout("merged")?;
+    }
     let first = dbs[0].campaign()?;
     for db in &dbs[1..] {
         let c = db.campaign()?;
@@ -188,7 +191,7 @@ fn merge_one(target: &mut CampaignDb, shard: &Path, report: &mut MergeReport) ->
             )?;
             tx.execute(
                 "INSERT INTO main.breaks SELECT ?2, seq, time_s, x, y, z, nx, ny, nz, label, \
-                 mode, bond FROM shard.breaks WHERE run_id = ?1",
+                 mode, bond, x0, y0, z0 FROM shard.breaks WHERE run_id = ?1",
                 params![id, new],
             )?;
         }
@@ -203,78 +206,7 @@ fn merge_one(target: &mut CampaignDb, shard: &Path, report: &mut MergeReport) ->
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::campaign::db::CampaignRow;
-    use crate::campaign::runner::{FinishedRun, FragmentRow, RunResults};
-    use crate::dem::StageTimes;
-    use crate::impact::Summary;
-
-    fn summary(energy_j: f64, seed: u64) -> Summary {
-        Summary {
-            sample: "synthetic".into(),
-            n_particles: 2,
-            n_bonds: 1,
-            mass_kg: 1e-6,
-            energy_j,
-            velocity_m_s: 1.0,
-            orientation_deg: "0,0,0".into(),
-            seed,
-            broken_bonds: 0,
-            broken_fraction: 0.0,
-            n_fragments: 1,
-            largest_fragment_mass_fraction: 1.0,
-            m21: f64::NAN,
-            time_step_s: 1e-8,
-            steps: 10,
-            simulated_time_s: 1e-7,
-            first_contact_s: None,
-            last_break_s: None,
-            wall_time_s: 0.0,
-            stage_wall_s: StageTimes::default(),
-            end_reason: "max_time".into(),
-            energy_balance_error: 0.0,
-            damping_loss_j: 0.0,
-            fracture_loss_j: 0.0,
-            version: "test".into(),
-        }
-    }
-
-    fn run(realization: u32, ok: bool) -> FinishedRun {
-        FinishedRun {
-            sample: "s".into(),
-            kind: "folder".into(),
-            energy_j: 2.0,
-            realization,
-            seed: 10 + u64::from(realization),
-            run_index: realization as usize,
-            result: if ok {
-                Ok(RunResults {
-                    summary: summary(2.0, 10 + u64::from(realization)),
-                    fragments: vec![FragmentRow {
-                        n_particles: 2,
-                        mass_kg: 1e-6,
-                        mass_fraction: 1.0,
-                    }],
-                    breaks: Vec::new(),
-                })
-            } else {
-                Err("synthetic failure".into())
-            },
-        }
-    }
-
-    fn shard(dir: &Path, runs: &[FinishedRun]) {
-        std::fs::create_dir_all(dir).unwrap();
-        let row = CampaignRow {
-            fingerprint: "f".into(),
-            spec_toml: String::new(),
-            params_toml: String::new(),
-            run_count: 2,
-        };
-        let mut db = CampaignDb::create_or_resume(&dir.join(DB_FILE), &row, &[]).unwrap();
-        for r in runs {
-            db.insert(r, false).unwrap();
-        }
-    }
+    use crate::campaign::db::tests::{run, shard};
 
     #[test]
     fn a_successful_copy_wins_in_either_order() {

@@ -9,6 +9,8 @@
 mod merge;
 mod records;
 pub mod schema;
+#[cfg(test)]
+mod tests;
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -77,6 +79,8 @@ impl<T> AtPath<T> for rusqlite::Result<T> {
 pub struct CampaignDb {
     pub(crate) conn: Connection,
     path: PathBuf,
+    /// The layout version of the file ([`schema::SCHEMA_VERSION`], or an older one still read).
+    layout: i64,
 }
 
 impl CampaignDb {
@@ -87,10 +91,13 @@ impl CampaignDb {
         conn.pragma_update(None, "foreign_keys", true).at(path)?;
         conn.busy_timeout(std::time::Duration::from_secs(30))
             .at(path)?;
-        Ok(Self {
+        let mut db = Self {
             conn,
             path: path.to_path_buf(),
-        })
+            layout: 0,
+        };
+        db.layout = db.check_version()?;
+        Ok(db)
     }
 
     /// Opens an existing campaign database; an error names the path when there is none.
@@ -105,7 +112,6 @@ impl CampaignDb {
             ));
         }
         let db = Self::connect(path)?;
-        db.check_version()?;
         db.check_integrity()?;
         db.campaign()?;
         Ok(db)
@@ -119,7 +125,7 @@ impl CampaignDb {
         samples: &[SampleRow],
     ) -> Result<Self> {
         let mut db = Self::connect(path)?;
-        db.check_version()?;
+        db.require_current_layout("resumed")?;
         db.conn.execute_batch(&schema::create_sql()).at(path)?;
         let tx = db.conn.transaction().at(path)?;
         let stored: Option<String> = tx
@@ -144,6 +150,7 @@ impl CampaignDb {
             }
         }
         tx.commit().at(path)?;
+        db.layout = schema::SCHEMA_VERSION;
         Ok(db)
     }
 
@@ -163,20 +170,48 @@ impl CampaignDb {
         Ok(())
     }
 
-    /// Refuses a database written with another layout (0: a new, empty file).
-    fn check_version(&self) -> Result<()> {
+    /// The file's layout version; refuses one this build does not read (0: a new, empty file).
+    fn check_version(&self) -> Result<i64> {
         let v: i64 = self
             .conn
             .pragma_query_value(None, "user_version", |r| r.get(0))
             .at(&self.path)?;
-        if v != 0 && v != schema::SCHEMA_VERSION {
+        if ![
+            0,
+            schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
+            schema::SCHEMA_VERSION,
+        ]
+        .contains(&v)
+        {
             return Err(Error::InvalidInput(format!(
-                "{}: database layout version {v} is not the version {} this build reads",
+                "{}: database layout version {v} is not one this build reads (versions {} and {})",
                 self.path.display(),
+                schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
                 schema::SCHEMA_VERSION
             )));
         }
-        Ok(())
+        Ok(v)
+    }
+
+    /// Whether the `breaks` table holds the bonds' initial midpoints `x0, y0, z0`.
+    pub fn has_initial_midpoints(&self) -> bool {
+        self.layout != schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS
+    }
+
+    /// Refuses to write into a database of the older layout: its breaks lack the initial
+    /// midpoints that every new row holds. `what` says what was asked ("resumed", "merged").
+    pub(crate) fn require_current_layout(&self, what: &str) -> Result<()> {
+        if self.has_initial_midpoints() {
+            return Ok(());
+        }
+        Err(Error::InvalidInput(format!(
+            "{}: database layout version {} records no initial midpoints of the broken bonds \
+             (breaks.x0, y0, z0), which this build writes, so it cannot be {what}; `shatter \
+             analyze` and `shatter export` still read it (without broken-bond maps); run the \
+             campaign again into a new folder to record them",
+            self.path.display(),
+            self.layout
+        )))
     }
 
     /// The database file.
@@ -269,11 +304,12 @@ impl CampaignDb {
             }
             let mut st = tx
                 .prepare_cached(
-                    "INSERT INTO breaks VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+                    "INSERT INTO breaks VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, \
+                     ?13, ?14, ?15)",
                 )
                 .at(&path)?;
             for (seq, b) in r.breaks.iter().enumerate() {
-                let (m, d) = (b.midpoint, b.direction);
+                let (m, d, m0) = (b.midpoint, b.direction, b.initial_midpoint);
                 st.execute(params![
                     id,
                     seq as i64,
@@ -286,7 +322,10 @@ impl CampaignDb {
                     d.z,
                     b.label.as_str(),
                     b.mode.as_str(),
-                    b.bond
+                    b.bond,
+                    m0.x,
+                    m0.y,
+                    m0.z
                 ])
                 .at(&path)?;
             }

@@ -12,7 +12,7 @@ use crate::{Error, Result};
 
 /// Every successful run of the campaign database `db_path`, ordered by sample name, energy and
 /// realization, with its fragments (largest first) and broken bonds (in breaking order).
-/// Failed runs are left out.
+/// Failed runs are left out. A database of layout 1 gives breaks without initial midpoints.
 pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
     let db = CampaignDb::open(db_path)?;
     let (conn, path) = (&db.conn, db_path);
@@ -26,11 +26,15 @@ pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
     let mut fragments = conn
         .prepare("SELECT mass_fraction FROM fragments WHERE run_id = ?1 ORDER BY rank")
         .at(path)?;
+    let initial = db.has_initial_midpoints();
     let mut breaks = conn
-        .prepare(
+        .prepare(if initial {
+            "SELECT time_s, x, y, z, nx, ny, nz, label, x0, y0, z0 FROM breaks \
+             WHERE run_id = ?1 ORDER BY seq"
+        } else {
             "SELECT time_s, x, y, z, nx, ny, nz, label FROM breaks WHERE run_id = ?1 \
-             ORDER BY seq",
-        )
+             ORDER BY seq"
+        })
         .at(path)?;
     let real = |r: &rusqlite::Row, k: usize| -> rusqlite::Result<f64> {
         Ok(r.get::<_, Option<f64>>(k)?.unwrap_or(f64::NAN))
@@ -78,6 +82,11 @@ pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
                         real(r, 6)?,
                     ],
                     r.get::<_, String>(7)?,
+                    if initial {
+                        Some(DVec3::new(real(r, 8)?, real(r, 9)?, real(r, 10)?))
+                    } else {
+                        None
+                    },
                 ))
             })
             .at(path)?
@@ -85,7 +94,7 @@ pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
             .at(path)?;
         rec.breaks = raw
             .into_iter()
-            .map(|(v, label)| {
+            .map(|(v, label, initial_position)| {
                 let label = BondLabel::parse(&label).ok_or_else(|| {
                     Error::InvalidInput(format!(
                         "{}: run {id} has a broken bond labelled `{label}`: expected one of \
@@ -97,6 +106,7 @@ pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
                     time_s: v[0],
                     position: DVec3::new(v[1], v[2], v[3]),
                     direction: DVec3::new(v[4], v[5], v[6]),
+                    initial_position,
                     label,
                 })
             })

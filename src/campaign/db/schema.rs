@@ -10,18 +10,24 @@
 //!   every `summary.json` field (NULL for a failed run); `sample_source` is summary's `sample`,
 //!   the `wall_*_s` columns are its `stage_wall_s` and `neighbor_rebuilds` its `rebuilds`.
 //! - `fragments`: `run_id`, `rank` (0 = largest), `n_particles`, `mass_kg`, `mass_fraction`.
-//! - `breaks`: `run_id`, `seq` (order of breaking), `time_s`, `x, y, z` (bond midpoint, m),
-//!   `nx, ny, nz` (unit chord i -> j), `label`, `mode` (`axial` or `bending`), `bond` (row in
-//!   the sample's bonds).
+//! - `breaks`: `run_id`, `seq` (order of breaking), `time_s`, `x, y, z` (bond midpoint at the
+//!   break, m), `nx, ny, nz` (unit chord i -> j), `label`, `mode` (`axial` or `bending`), `bond`
+//!   (row in the sample's bonds), `x0, y0, z0` (the bond's midpoint at t = 0, m: in the sample
+//!   as launched, turned by the orientation, centred on the impact axis).
 //!
-//! SQLite stores NaN as NULL; readers map NULL reals back to NaN.
+//! SQLite stores NaN as NULL; readers map NULL reals back to NaN. Layout 1 had no `x0, y0, z0`:
+//! such a database is read (its breaks without initial midpoints) but neither resumed nor
+//! merged.
 
 use rusqlite::types::Value;
 
 use crate::campaign::runner::FinishedRun;
 
 /// Version of this layout, kept in SQLite's `user_version`.
-pub const SCHEMA_VERSION: i64 = 1;
+pub const SCHEMA_VERSION: i64 = 2;
+
+/// The layout before `breaks` held the initial midpoints `x0, y0, z0`; still read.
+pub const SCHEMA_WITHOUT_INITIAL_MIDPOINTS: i64 = 1;
 
 /// Columns of `runs` after `id`, with their SQL types, in the order [`run_values`] gives them.
 pub const RUN_COLUMNS: &[(&str, &str)] = &[
@@ -114,6 +120,9 @@ CREATE TABLE IF NOT EXISTS breaks (
     label TEXT NOT NULL,
     mode TEXT NOT NULL,
     bond INTEGER NOT NULL,
+    x0 REAL NOT NULL,
+    y0 REAL NOT NULL,
+    z0 REAL NOT NULL,
     PRIMARY KEY (run_id, seq)
 ) WITHOUT ROWID;
 ",

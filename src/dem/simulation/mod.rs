@@ -129,6 +129,9 @@ pub struct BreakEvent {
     pub bond: u32,
     /// Bond midpoint at the break, m.
     pub midpoint: DVec3,
+    /// Bond midpoint at t = 0, m: where the bond sat in the sample as it was set up
+    /// ([`Simulation::initial_positions`]).
+    pub initial_midpoint: DVec3,
     /// Unit chord direction (i to j) at the break.
     pub direction: DVec3,
     /// The bond's label.
@@ -210,6 +213,8 @@ pub struct Simulation {
     pub ledger: Ledger,
     /// Break events, in order.
     pub breaks: Vec<BreakEvent>,
+    /// Particle positions at t = 0, m (the frame of the break events' initial midpoints).
+    initial_positions: Vec<DVec3>,
     /// Simulated time, s.
     pub time: f64,
     /// Steps taken.
@@ -325,6 +330,7 @@ impl Simulation {
             it.friction,
         );
         let r_max = particles.radius.iter().copied().fold(0.0, f64::max);
+        let initial_positions = particles.x.clone();
         let mut sim = Self {
             params: params.clone(),
             n_bonds_initial: bonds.len(),
@@ -338,6 +344,7 @@ impl Simulation {
             contacts: VerletList::default(),
             ledger: Ledger::default(),
             breaks: Vec::new(),
+            initial_positions,
             time: 0.0,
             steps: 0,
             first_contact: None,
@@ -451,6 +458,11 @@ impl Simulation {
     /// contact laws, [`crate::dem::forces`]).
     pub fn contact_coefficients(&self) -> (&ContactCoefficients, &ContactCoefficients) {
         (&self.particle_coeff, &self.plate_coeff)
+    }
+
+    /// Particle positions at t = 0, as the sample was given to [`Self::new`], m.
+    pub fn initial_positions(&self) -> &[DVec3] {
+        &self.initial_positions
     }
 
     /// Time of the last break, if any bond has broken.

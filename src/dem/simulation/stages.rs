@@ -363,14 +363,16 @@ impl Simulation {
         if self.new_breaks.is_empty() {
             return;
         }
-        let (b, x) = (&self.bonds, &self.particles.x);
+        let (b, x, x0) = (&self.bonds, &self.particles.x, &self.initial_positions);
         for &(k, mode) in &self.new_breaks {
             let k = k as usize;
-            let (xi, xj) = (x[b.i[k] as usize], x[b.j[k] as usize]);
+            let (i, j) = (b.i[k] as usize, b.j[k] as usize);
+            let (xi, xj) = (x[i], x[j]);
             self.breaks.push(BreakEvent {
                 time: self.time,
                 bond: b.id[k],
                 midpoint: 0.5 * (xi + xj),
+                initial_midpoint: 0.5 * (x0[i] + x0[j]),
                 direction: (xj - xi).normalize_or_zero(),
                 label: b.label[k],
                 mode,

@@ -36,8 +36,9 @@ const CAPTIONS: [(&str, &str); 6] = [
     ),
     (
         FIG8,
-        "Where bonds broke: maps of the broken bonds near K<sub>c</sub> and at the highest \
-         energy (the paper's Fig. 8).",
+        "Where the broken bonds sat in the sample: each bond at its midpoint at t = 0, seen \
+         along the impact axis, near K<sub>c</sub> and at the highest energy (the paper's Fig. \
+         8).",
     ),
     (
         CRACK_PLANES,
