@@ -7,9 +7,10 @@
 //! (Levenberg-Marquardt, the `levenberg-marquardt` crate).
 //!
 //! Parameterisation (unconstrained vector p): p0 = ln C (C > 0); p1 = logit beta, so
-//! beta = 1 / (1 + e^-p1) stays in (0, 1); p2 = 1/m0 and p3 = 1/m1 taken as |p| (a cutoff as a
-//! rate: m0 -> infinity is the finite point 1/m0 = 0, where the fit in m0 itself flattens and
-//! finds a wrong minimum, see DEPENDENCIES.md); p4 = tau when free. Residuals are
+//! beta = 1 / (1 + e^-p1) stays in (0, 1); 1/m0 = 1 + |p2| and 1/m1 = 1 + |p3|, so the cutoffs
+//! stay in (0, 1] (masses are fractions of M; a cutoff as a rate keeps the bound m = 1 a finite
+//! point, where a fit in m itself would flatten and wander off); p4 = tau when free. Residuals
+//! are
 //! sqrt(n_i) (ln F_model,i - ln F_i) over the non-empty bins at least three elements wide, n_i the
 //! bin's fragment count (ln F has variance about 1/n_i). The model value of a bin is its average
 //! over the bin, (1/width) * integral of F dm by 6-point Gauss-Legendre in ln m, so wide bins
@@ -17,6 +18,11 @@
 //! (a grid in beta, m0, m1) are tried and the lowest chi^2 kept. Uncertainties come from the
 //! covariance s^2 (J^T J)^-1 with s^2 = chi^2 / (bins - parameters), carried to C, beta, m0, m1
 //! by the derivatives of the parameterisation (delta method).
+//!
+//! A fit is kept only where it determines its parameters: the covariance has a positive, finite
+//! variance for every parameter, and C, beta, 1 - beta (the weight of each term), m0, m1 and a
+//! free tau each have a standard error below their value ([`super::fits::check_determined`]).
+//! Otherwise it is [`FitOutcome::Failed`] with the values in the reason, and is not drawn.
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::storage::Owned;
@@ -24,7 +30,7 @@ use nalgebra::{DMatrix, DVector, Dyn};
 use serde::Serialize;
 
 use super::distribution::MassDistribution;
-use super::fits::FitOutcome;
+use super::fits::{FitOutcome, check_determined};
 
 /// tau = (2D - 1) / D in D = 3 dimensions.
 pub const TAU_3D: f64 = 5.0 / 3.0;
@@ -97,6 +103,11 @@ impl AstromFit {
     }
 }
 
+/// 1/m of a cutoff from its parameter: 1 + |p|, so m lies in (0, 1].
+fn inverse_cutoff(p: f64) -> f64 {
+    1.0 + p.abs()
+}
+
 /// One fitted bin: edges, ln F, and sqrt(weight).
 #[derive(Debug, Clone, Copy)]
 struct FitBin {
@@ -121,7 +132,7 @@ impl AstromProblem {
     /// Bin average of F and of dF/dp_k (k over the parameters), for one bin.
     fn bin_average(&self, b: &FitBin) -> (f64, [f64; 5]) {
         let (c, beta) = (self.p[0].exp(), 1.0 / (1.0 + (-self.p[1]).exp()));
-        let (l0, l1) = (self.p[2].abs(), self.p[3].abs());
+        let (l0, l1) = (inverse_cutoff(self.p[2]), inverse_cutoff(self.p[3]));
         let (s0, s1) = (self.p[2].signum(), self.p[3].signum());
         let tau = self.tau();
         let (u0, u1) = (b.lo.ln(), b.hi.ln());
@@ -215,8 +226,8 @@ pub fn fit_astrom(dist: &MassDistribution, fixed_tau: Option<f64>) -> FitOutcome
                 let mut p = DVector::from_vec(vec![
                     0.0,
                     (beta / (1.0 - beta)).ln(),
-                    1.0 / m0,
-                    1.0 / m1,
+                    1.0 / m0 - 1.0,
+                    1.0 / m1 - 1.0,
                     fixed_tau.unwrap_or(TAU_3D),
                 ]);
                 if fixed_tau.is_some() {
@@ -255,15 +266,21 @@ pub fn fit_astrom(dist: &MassDistribution, fixed_tau: Option<f64>) -> FitOutcome
     let Some(j) = problem.jacobian() else {
         return FitOutcome::failed("non-finite Jacobian at the minimum");
     };
-    let cov = (j.transpose() * &j)
-        .try_inverse()
-        .map(|inv| inv * s2)
-        .unwrap_or_else(|| DMatrix::from_element(n_params, n_params, f64::NAN));
-    let se = |k: usize| cov[(k, k)].max(0.0).sqrt();
+    let Some(inverse) = (j.transpose() * &j).try_inverse() else {
+        return FitOutcome::failed("singular covariance at the minimum (J^T J has no inverse)");
+    };
+    let cov = inverse * s2;
+    if let Some(k) = (0..n_params).find(|&k| !(cov[(k, k)].is_finite() && cov[(k, k)] > 0.0)) {
+        return FitOutcome::failed(format!(
+            "singular covariance at the minimum: the variance of parameter {k} is {:.2e}",
+            cov[(k, k)]
+        ));
+    }
+    let se = |k: usize| cov[(k, k)].sqrt();
     let p = &problem.p;
     let (c, beta) = (p[0].exp(), 1.0 / (1.0 + (-p[1]).exp()));
-    let (l0, l1) = (p[2].abs(), p[3].abs());
-    FitOutcome::Ok(AstromFit {
+    let (l0, l1) = (inverse_cutoff(p[2]), inverse_cutoff(p[3]));
+    let fit = AstromFit {
         tau_fixed: fixed_tau.is_some(),
         tau: problem.tau(),
         tau_se: if fixed_tau.is_some() { f64::NAN } else { se(4) },
@@ -282,7 +299,21 @@ pub fn fit_astrom(dist: &MassDistribution, fixed_tau: Option<f64>) -> FitOutcome
         chi2_per_dof: s2,
         bins_used: bins.len(),
         termination,
-    })
+    };
+    let mut estimates = vec![
+        ("C", fit.c, fit.c_se),
+        ("beta", fit.beta, fit.beta_se),
+        ("1 - beta", 1.0 - fit.beta, fit.beta_se),
+        ("m0", fit.m0, fit.m0_se),
+        ("m1", fit.m1, fit.m1_se),
+    ];
+    if fixed_tau.is_none() {
+        estimates.push(("tau", fit.tau, fit.tau_se));
+    }
+    match check_determined(&estimates) {
+        Ok(()) => FitOutcome::Ok(fit),
+        Err(reason) => FitOutcome::failed(reason),
+    }
 }
 
 #[cfg(test)]
@@ -373,10 +404,11 @@ mod tests {
 
     #[test]
     fn bin_average_matches_the_point_form_for_a_narrow_bin() {
+        // 1/m0 = 30 and 1/m1 = 5.
         let fit = AstromProblem {
             bins: Vec::new(),
             fixed_tau: Some(TAU_3D),
-            p: DVector::from_vec(vec![0.5, 2.0, 30.0, 5.0]),
+            p: DVector::from_vec(vec![0.5, 2.0, 29.0, -4.0]),
         };
         let b = FitBin {
             lo: 0.01,
@@ -389,6 +421,74 @@ mod tests {
         let point =
             c * ((1.0 - beta) * m.powf(-TAU_3D) * (-30.0 * m).exp() + beta * (-5.0 * m).exp());
         assert!((fit.bin_average(&b).0 / point - 1.0).abs() < 1e-8);
+    }
+
+    /// F(m) of `masses` split over four realizations.
+    fn distribution_of(masses: &[f64]) -> MassDistribution {
+        let recs: Vec<_> = masses
+            .chunks(masses.len().div_ceil(4))
+            .enumerate()
+            .map(|(r, c)| {
+                let mut rec = record("s", 194.0, r as u32, 0.1);
+                rec.fragment_mass_fractions = c.to_vec();
+                rec
+            })
+            .collect();
+        let refs: Vec<_> = recs.iter().collect();
+        let ms = single_element_mass(refs.iter().copied()).unwrap();
+        mass_distribution(&refs, 194.0, ms).unwrap()
+    }
+
+    #[test]
+    fn a_cutoff_the_data_do_not_show_stays_at_the_sample_mass() {
+        // 2e5 fragments of a pure power law, tau = 5/3 on [1e-4, 1]: no cutoff below M. With
+        // tau fixed the fit puts m0 at its bound M (0.99999999999893 measured), not at 1e12,
+        // and every parameter it keeps is determined.
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let masses: Vec<f64> = (0..200_000)
+            .map(|_| {
+                crate::analysis::fits::tests::power_law_draw(rng.random::<f64>(), TAU_3D, LO, 1.0)
+            })
+            .collect();
+        let d = distribution_of(&masses);
+        let fit = fit_astrom(&d, Some(TAU_3D)).ok().cloned().unwrap();
+        assert!(fit.m0 <= 1.0 && fit.m0 > 0.999, "{fit:?}");
+        assert!(fit.m1 > 0.0 && fit.m1 <= 1.0, "{fit:?}");
+    }
+
+    #[test]
+    fn a_fit_that_cannot_tell_a_parameter_from_zero_fails() {
+        // beta = 0.99999: the power-law term holds 1e-5 of the weight, which 1e5 fragments do
+        // not resolve. With tau fixed m0 is left undetermined (3.4e-2 +- 8.7e-2 measured); with
+        // tau free, 1 - beta (1.0e-5 +- 2.4e-5). Both are failures, with the reason.
+        let d = distribution_of(&astrom_draws(100_000, TAU_3D, 0.99999, 0.01, 0.1, 11));
+        for fixed in [Some(TAU_3D), None] {
+            let fit = fit_astrom(&d, fixed);
+            let FitOutcome::Failed { reason } = &fit else {
+                panic!("tau {fixed:?}: {fit:?}");
+            };
+            assert!(reason.contains("not below its value"), "{reason}");
+        }
+        // Whatever a fit keeps is determined and bounded: 400 fragments of the same form as the
+        // recovery test.
+        let d = distribution_of(&astrom_draws(400, TAU_3D, 0.99, 0.01, 0.1, 9));
+        for fixed in [Some(TAU_3D), None] {
+            if let FitOutcome::Ok(f) = fit_astrom(&d, fixed) {
+                assert!(
+                    f.m0 > 0.0 && f.m0 <= 1.0 && f.m1 > 0.0 && f.m1 <= 1.0,
+                    "{f:?}"
+                );
+                for (v, se) in [
+                    (f.c, f.c_se),
+                    (f.beta, f.beta_se),
+                    (f.m0, f.m0_se),
+                    (f.m1, f.m1_se),
+                ] {
+                    assert!(se < v, "{f:?}");
+                }
+                assert!(f.beta_se < 1.0 - f.beta, "{f:?}");
+            }
+        }
     }
 
     #[test]

@@ -9,6 +9,11 @@
 //! geometric centre, so fitting at the centres leaves tau unbiased. The standard error is
 //! sqrt(s^2 / S_xx) with S_xx the weighted spread of ln m and s^2 = chi^2 / (n - 2), the
 //! residual variance (so over-dispersion between realizations widens it).
+//!
+//! A fit counts only when its parameters are determined ([`check_determined`]): a parameter
+//! whose standard error is not finite or is at least its magnitude makes the fit
+//! [`FitOutcome::Failed`], with the values in the reason. Such a fit is neither tabulated nor
+//! drawn.
 
 use serde::Serialize;
 
@@ -45,6 +50,26 @@ impl<T> FitOutcome<T> {
             reason: reason.into(),
         }
     }
+}
+
+/// One fitted parameter for [`check_determined`]: its name, value and standard error.
+pub type Estimate<'a> = (&'a str, f64, f64);
+
+/// `Ok` when every estimate is finite with a finite standard error below its magnitude, else
+/// the reason naming the first that is not (a fit that cannot tell its parameter from zero
+/// says nothing about it).
+pub fn check_determined(estimates: &[Estimate]) -> std::result::Result<(), String> {
+    for &(name, value, se) in estimates {
+        if !(value.is_finite() && se.is_finite()) {
+            return Err(format!("{name} = {value:.3e} ± {se:.2e} is not finite"));
+        }
+        if se >= value.abs() {
+            return Err(format!(
+                "{name} = {value:.3e} ± {se:.2e}: its uncertainty is not below its value"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// F(m) = amplitude m^-tau over a mass window.
@@ -110,9 +135,13 @@ pub fn fit_power_law(dist: &MassDistribution, max_mass: f64) -> FitOutcome<Power
         .map(|p| p.2 * (p.1 - intercept - slope * p.0).powi(2))
         .sum();
     let chi2_per_dof = chi2 / (pts.len() - 2) as f64;
+    let (tau, tau_se) = (-slope, (chi2_per_dof / sxx).sqrt());
+    if let Err(reason) = check_determined(&[("tau", tau, tau_se)]) {
+        return FitOutcome::failed(reason);
+    }
     FitOutcome::Ok(PowerLawFit {
-        tau: -slope,
-        tau_se: (chi2_per_dof / sxx).sqrt(),
+        tau,
+        tau_se,
         amplitude: intercept.exp(),
         mass_range: [used[0].lo, used[used.len() - 1].hi],
         bins_used: used.len(),
@@ -122,7 +151,7 @@ pub fn fit_power_law(dist: &MassDistribution, max_mass: f64) -> FitOutcome<Power
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::analysis::distribution::mass_distribution;
     use crate::analysis::ensemble_stats::tests::record;
@@ -205,6 +234,52 @@ mod tests {
             );
             assert!(fit.mass_range[1] <= 0.01 * (1.0 + 1e-9));
         }
+    }
+
+    #[test]
+    fn an_undetermined_slope_fails() {
+        // Two realizations of 1000 elements (single mass 1e-3) with fragment counts in the four
+        // bins of 6.3e-3 to 4e-2 of M that jump up and down: 30, 2, 60 and 5 fragments. The
+        // weighted fit gives tau = 0.71 with a standard error of 1.13: no slope at all.
+        let recs: Vec<_> = (0..2)
+            .map(|r| {
+                let mut a = record("s", 50.0, r, 0.1);
+                let mut masses = vec![0.1];
+                for (n, m) in [
+                    (15, 8e-3),
+                    (1, 1.2e-2),
+                    (30, 2e-2),
+                    (3 - r as usize, 3.2e-2),
+                ] {
+                    masses.extend(std::iter::repeat_n(m, n));
+                }
+                masses.push(1e-3);
+                a.fragment_mass_fractions = masses;
+                a
+            })
+            .collect();
+        let refs: Vec<_> = recs.iter().collect();
+        let d = mass_distribution(&refs, 50.0, 1e-3).unwrap();
+        let fit = fit_power_law(&d, 0.04);
+        let FitOutcome::Failed { reason } = &fit else {
+            panic!("{fit:?}");
+        };
+        assert!(
+            reason.starts_with("tau = 7.1") && reason.contains("not below its value"),
+            "{reason}"
+        );
+    }
+
+    #[test]
+    fn the_rule_names_the_undetermined_parameter() {
+        assert!(check_determined(&[("tau", 1.7, 0.1), ("m0", 0.02, 0.019)]).is_ok());
+        let e = check_determined(&[("tau", 1.7, 0.1), ("m0", 3.7e12, 4.1e26)]).unwrap_err();
+        assert!(e.starts_with("m0 = 3.700e12 ± 4.10e26"), "{e}");
+        // Equal to its value is not below it; negative values count by magnitude.
+        assert!(check_determined(&[("beta", 0.5, 0.5)]).is_err());
+        assert!(check_determined(&[("tau", -1.2, 0.3)]).is_ok());
+        assert!(check_determined(&[("tau", 1.2, f64::NAN)]).is_err());
+        assert!(check_determined(&[("C", f64::INFINITY, 1.0)]).is_err());
     }
 
     #[test]

@@ -130,6 +130,8 @@ pub struct Methods {
     pub astrom_fixed_tau: f64,
     /// Åström fit, in words.
     pub astrom_fit: &'static str,
+    /// When a fit counts as failed, in words.
+    pub fit_rule: &'static str,
     /// Broken-bond maps, in words.
     pub broken_bond_map: &'static str,
     /// Cells per side of a broken-bond map.
@@ -157,8 +159,11 @@ impl Default for Methods {
             power_law_max_mass: POWER_LAW_MAX_MASS,
             astrom_fixed_tau: TAU_3D,
             astrom_fit: "Levenberg-Marquardt on sqrt(count)(ln F_model - ln F), bin-averaged \
-                model; parameters ln C, logit beta, 1/m0, 1/m1 (absolute values), tau; \
-                covariance chi2/dof (J^T J)^-1",
+                model; parameters ln C, logit beta, 1/m0 - 1, 1/m1 - 1 (absolute values, so m0 \
+                and m1 lie in (0, 1]), tau; covariance chi2/dof (J^T J)^-1",
+            fit_rule: "a fit is failed, and not drawn, when its covariance is singular or a \
+                parameter's standard error is not below its magnitude (power law: tau; Åström: \
+                C, beta, 1 - beta, m0, m1 and a free tau)",
             broken_bond_map: "each broken bond at its initial position (its midpoint at t = 0, \
                 in the sample as launched: turned by the orientation, centred on the impact axis \
                 z) projected on the x-y plane; square cells over +-R, R the largest distance of \

@@ -1,7 +1,9 @@
 //! CSV tables of every plotted number, one per figure, plus K_c and the fit parameters. Headers
 //! carry units (`_J` joules, `_mm` millimetres, `_over_M` a mass over the sample mass; F(m) is
 //! fragments per realization per unit m / M). A missing value is an empty field, an undefined
-//! one (a standard error of one realization) `NaN`.
+//! one (a standard error of one realization) `NaN`. A failed fit (see `analysis::fits`) has
+//! `status` `failed`, no parameters and its `reason` in `fits.csv`, and no curve in the F(m)
+//! tables.
 
 use std::path::Path;
 
@@ -305,7 +307,7 @@ fn fits_table(samples: &[SampleAnalysis], dir: &Path) -> Result<String> {
                     num(p.chi2_per_dof),
                     p.bins_used.to_string(),
                 ]),
-                FitOutcome::Failed { .. } => row.push("failed".to_string()),
+                FitOutcome::Failed { reason } => failed(&mut row, reason),
             }
             rows.push(row);
             for (fit, label) in [
@@ -330,15 +332,14 @@ fn fits_table(samples: &[SampleAnalysis], dir: &Path) -> Result<String> {
                         num(a.chi2_per_dof),
                         a.bins_used.to_string(),
                     ]),
-                    FitOutcome::Failed { .. } => row.push("failed".to_string()),
+                    FitOutcome::Failed { reason } => failed(&mut row, reason),
                 }
                 rows.push(row);
             }
         }
     }
-    let width = 18;
     for r in &mut rows {
-        r.resize(width, String::new());
+        r.resize(FITS_COLUMNS, String::new());
     }
     write_csv(
         dir,
@@ -362,9 +363,20 @@ fn fits_table(samples: &[SampleAnalysis], dir: &Path) -> Result<String> {
             "C_or_A_se",
             "chi2_per_dof",
             "bins_used",
+            "reason",
         ],
         &rows,
     )
+}
+
+/// Columns of `fits.csv`; a failed fit's row has its status and, in the last, the reason.
+const FITS_COLUMNS: usize = 19;
+
+/// A failed fit's row: the status, empty parameter cells and the reason.
+fn failed(row: &mut Vec<String>, reason: &str) {
+    row.push("failed".to_string());
+    row.resize(FITS_COLUMNS - 1, String::new());
+    row.push(reason.to_string());
 }
 
 fn maps_table(samples: &[SampleAnalysis], dir: &Path) -> Result<String> {

@@ -9,14 +9,18 @@ use plotters::prelude::*;
 
 use super::{
     CAPTION_PX, DrawResult, LABEL_PX, TICK_PX, draw_markers, err, legend, log_range, panel_row, pm,
-    sample_color,
+    sample_color, wrap_text,
 };
 use crate::analysis::distribution::MassDistribution;
+use crate::analysis::fits::FitOutcome;
 use crate::analysis::report::{EnergyChoice, SampleAnalysis};
 use crate::plot::FONT;
 
-/// Height of the fit-parameter lines under each Fig. 7 panel, px.
-const PARAMETER_LINES_PX: u32 = 60;
+/// Height of the fit-parameter lines under each Fig. 7 panel (four lines), px.
+const PARAMETER_LINES_PX: u32 = 88;
+
+/// Left and right inset of those lines, px.
+const TEXT_INSET_PX: u32 = 20;
 
 /// Points of a fitted curve per decade.
 const CURVE_POINTS_PER_DECADE: usize = 40;
@@ -127,7 +131,13 @@ pub(super) fn fig6<DB: DrawingBackend>(
             continue;
         };
         let color = sample_color(&s.kind, i);
-        let label = format!("{} (K = {} J)", s.sample, m.distribution.energy_j);
+        let label = match m.power_law {
+            FitOutcome::Ok(_) => format!("{} (K = {} J)", s.sample, m.distribution.energy_j),
+            FitOutcome::Failed { .. } => format!(
+                "{} (K = {} J), no power-law fit",
+                s.sample, m.distribution.energy_j
+            ),
+        };
         draw_data(&mut chart, d, &s.kind, color, &label, y_min)?;
         if let Some(p) = m.power_law.ok() {
             let pts = curve(p.mass_range[0], p.mass_range[1], y_min, |x| p.eval(x));
@@ -227,16 +237,22 @@ pub(super) fn fig7<DB: DrawingBackend>(
                 });
         }
         legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
-        if lines.is_empty() {
-            lines.push("Åström fits failed (see analysis.json)".to_string());
+        // A failed fit is not drawn; its line says why, in the fits' order.
+        if let Some(FitOutcome::Failed { reason }) = &m.astrom_fixed_tau {
+            lines.insert(0, format!("τ = 5/3: no fit, {reason}"));
         }
-        for (k, line) in lines.iter().enumerate() {
+        if let Some(FitOutcome::Failed { reason }) = &m.astrom_free_tau {
+            lines.push(format!("τ free: no fit, {reason}"));
+        }
+        let style = (FONT, TICK_PX).into_font().color(&BLACK);
+        let (w, _) = lower.dim_in_pixel();
+        let wrapped: Vec<String> = lines
+            .iter()
+            .flat_map(|l| wrap_text(&lower, l, &style, w.saturating_sub(2 * TEXT_INSET_PX)))
+            .collect();
+        for (k, line) in wrapped.iter().enumerate() {
             lower
-                .draw_text(
-                    line,
-                    &(FONT, TICK_PX).into_font().color(&BLACK),
-                    (20, 8 + 22 * k as i32),
-                )
+                .draw_text(line, &style, (TEXT_INSET_PX as i32, 6 + 20 * k as i32))
                 .map_err(err)?;
         }
     }

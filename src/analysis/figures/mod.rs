@@ -121,7 +121,7 @@ pub fn write_figures(
         save_figure!(
             dir,
             FIG7,
-            panels_size(n, (640, 600)),
+            panels_size(n, (640, 630)),
             files,
             notes,
             |root| mass::fig7(&root, samples)
@@ -168,6 +168,38 @@ pub(crate) fn pm(x: f64, se: f64) -> String {
         };
         format!("{} ± {}", f(x), f(se))
     }
+}
+
+/// `text` broken at spaces into lines no wider than `width` px in `style` on `area` (a word
+/// wider than that keeps a line of its own).
+pub(crate) fn wrap_text<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+    width: u32,
+) -> Vec<String> {
+    let fits = |line: &str| {
+        area.estimate_text_size(line, style)
+            .is_ok_and(|(w, _)| w <= width)
+    };
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        let longer = if line.is_empty() {
+            word.to_string()
+        } else {
+            format!("{line} {word}")
+        };
+        if line.is_empty() || fits(&longer) {
+            line = longer;
+        } else {
+            lines.push(std::mem::replace(&mut line, word.to_string()));
+        }
+    }
+    if !line.is_empty() {
+        lines.push(line);
+    }
+    lines
 }
 
 /// Size of a row of `n` panels of `panel` pixels each.
@@ -321,6 +353,19 @@ mod tests {
         assert_eq!(pm(0.99921, 0.00048), "0.99921 ± 0.00048");
         assert_eq!(pm(1.6, 0.1), "1.60 ± 0.10");
         assert_eq!(pm(1.2e10, 3.0), "1.20e10 ± 3.000");
+        register_font();
+        let mut buf = vec![0u8; 3 * 400 * 100];
+        let area = BitMapBackend::with_buffer(&mut buf, (400, 100)).into_drawing_area();
+        let style = TextStyle::from((FONT, TICK_PX).into_font());
+        let text = "τ free: no fit, 5 non-empty bins at least three elements wide; the Åström \
+                    fit with 5 parameters needs more";
+        let lines = wrap_text(&area, text, &style, 300);
+        assert!(lines.len() >= 2, "{lines:?}");
+        assert_eq!(lines.join(" "), text);
+        for l in &lines {
+            assert!(area.estimate_text_size(l, &style).unwrap().0 <= 300, "{l}");
+        }
+        assert_eq!(wrap_text(&area, "short", &style, 300), ["short"]);
         let r = log_range([2e-4, 0.3]).unwrap();
         assert!((r.start - 1e-4).abs() < 1e-18 && (r.end - 1.0).abs() < 1e-15);
     }

@@ -212,7 +212,10 @@ fn kc_table(samples: &[Value], page: &mut Page) {
             .and_then(|d| d.get("power_law"))
             .and_then(|p| match (num(Some(p), "tau"), num(Some(p), "tau_se")) {
                 (Some(t), Some(se)) => Some(pm(t, se)),
-                _ => None,
+                _ => p
+                    .get("reason")
+                    .and_then(Value::as_str)
+                    .map(|r| format!("no fit: {}", escape(r))),
             })
             .unwrap_or_else(|| "no fit".to_string());
         rows.push(vec![

@@ -203,7 +203,10 @@ fn a_campaign_report_leads_with_kc_per_sample() {
              "mass_distributions": [{"which": "near_kc",
                                      "power_law": {"status": "ok", "tau": 1.62, "tau_se": 0.05}}]},
             {"sample": "flat", "kind": "amorphous", "runs": 3, "energies": [{"energy_j": 1}],
-             "critical_energy": null, "mass_distributions": []}],
+             "critical_energy": null,
+             "mass_distributions": [{"which": "near_kc",
+                                     "power_law": {"status": "failed",
+                                                   "reason": "tau = 7.1e-1 ± 1.1e0: <vague>"}}]}],
           "notes": ["flat: no K_c (1 energies)"]}"#,
     )
     .unwrap();
@@ -218,6 +221,7 @@ fn a_campaign_report_leads_with_kc_per_sample() {
         "<td class=\"num\">1.620 ± 0.050</td>",
         "<td>3 from 40 to 194</td>",
         "none (&lt;m<sub>1st</sub>&gt; never falls)",
+        "<td class=\"num\">no fit: tau = 7.1e-1 ± 1.1e0: &lt;vague&gt;</td>",
     ] {
         assert!(html.contains(cell), "no {cell}");
     }
