@@ -119,8 +119,12 @@ pub(super) fn fig3<DB: DrawingBackend>(
                 ))
                 .map_err(err)?
                 .label("m_1st = M/2")
-                .legend(|(x, y)| {
-                    PathElement::new([(x - 10, y), (x + 10, y)], RGBColor(120, 120, 120))
+                .legend(|c| {
+                    // Two dashes, as the line is drawn.
+                    let grey = RGBColor(120, 120, 120);
+                    EmptyElement::at(c)
+                        + PathElement::new([(-10, 0), (-4, 0)], grey)
+                        + PathElement::new([(2, 0), (8, 0)], grey)
                 });
         }
         for (i, (s, pts)) in samples.iter().zip(&all).enumerate() {
@@ -181,6 +185,22 @@ pub(super) fn fig5<DB: DrawingBackend>(
         .y_label_formatter(&tick)
         .draw()
         .map_err(err)?;
+    let grey = RGBColor(120, 120, 120);
+    let y_top = chart.y_range().end;
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(1.0, 0.0), (1.0, y_top)],
+            6,
+            4,
+            grey.stroke_width(1),
+        ))
+        .map_err(err)?
+        .label("K = K_c")
+        .legend(move |c| {
+            EmptyElement::at(c)
+                + PathElement::new([(-10, 0), (-4, 0)], grey)
+                + PathElement::new([(2, 0), (8, 0)], grey)
+        });
     for (i, (s, pts)) in samples.iter().zip(&all).enumerate() {
         if !pts.is_empty() {
             draw_points(
@@ -192,7 +212,8 @@ pub(super) fn fig5<DB: DrawingBackend>(
             )?;
         }
     }
-    legend(&mut chart, SeriesLabelPosition::UpperLeft)
+    // The counts rise with K / K_c, so the lower right is the emptiest corner.
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
 }
 
 pub(super) fn has_crack_plane_data(samples: &[SampleAnalysis]) -> bool {
