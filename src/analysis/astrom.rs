@@ -103,6 +103,9 @@ impl AstromFit {
     }
 }
 
+/// The fitted parameters p, by index (see the module doc).
+const PARAMETERS: [&str; 5] = ["ln C", "logit beta", "1/m0 - 1", "1/m1 - 1", "tau"];
+
 /// 1/m of a cutoff from its parameter: 1 + |p|, so m lies in (0, 1].
 fn inverse_cutoff(p: f64) -> f64 {
     1.0 + p.abs()
@@ -272,7 +275,8 @@ pub fn fit_astrom(dist: &MassDistribution, fixed_tau: Option<f64>) -> FitOutcome
     let cov = inverse * s2;
     if let Some(k) = (0..n_params).find(|&k| !(cov[(k, k)].is_finite() && cov[(k, k)] > 0.0)) {
         return FitOutcome::failed(format!(
-            "singular covariance at the minimum: the variance of parameter {k} is {:.2e}",
+            "singular covariance at the minimum: the variance of {} is {:.2e}",
+            PARAMETERS[k],
             cov[(k, k)]
         ));
     }
