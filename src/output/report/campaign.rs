@@ -36,8 +36,9 @@ const CAPTIONS: [(&str, &str); 6] = [
     ),
     (
         FIG8,
-        "Where bonds broke: maps of the broken bonds near K<sub>c</sub> and at the highest \
-         energy (the paper's Fig. 8).",
+        "Where the broken bonds sat in the sample: each bond at its midpoint at t = 0, seen \
+         along the impact axis, near K<sub>c</sub> and at the highest energy (the paper's Fig. \
+         8).",
     ),
     (
         CRACK_PLANES,
@@ -211,7 +212,10 @@ fn kc_table(samples: &[Value], page: &mut Page) {
             .and_then(|d| d.get("power_law"))
             .and_then(|p| match (num(Some(p), "tau"), num(Some(p), "tau_se")) {
                 (Some(t), Some(se)) => Some(pm(t, se)),
-                _ => None,
+                _ => p
+                    .get("reason")
+                    .and_then(Value::as_str)
+                    .map(|r| format!("no fit: {}", escape(r))),
             })
             .unwrap_or_else(|| "no fit".to_string());
         rows.push(vec![
