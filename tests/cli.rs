@@ -916,3 +916,43 @@ fn bench_takes_a_params_file_and_writes_the_resolved_set_beside_its_csv() {
     let err = fail(&["bench", "--radius-mm", "1.5", "--dt", "0"]);
     assert!(err.contains("run.time_step_s"), "{err}");
 }
+
+#[test]
+fn lattice_reports_the_constants_and_refuses_a_bad_block() {
+    // The JSON's constants are the lattice's: the bulk modulus is the axial sum alone,
+    // 4 EA / (3 sqrt 2 a^2) for Table I's beams (EA = 6 GPa x pi (0.25 mm)^2).
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("lattice.json");
+    let out = ok(&[
+        "lattice",
+        "--block",
+        "2,2,2",
+        "--realizations",
+        "2",
+        "--json",
+        path_str(&json),
+    ]);
+    assert!(
+        out.contains("Young's modulus") && out.contains("block of [2, 2, 2] cells"),
+        "{out}"
+    );
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let ea = 6e9 * std::f64::consts::PI * 0.25e-3f64.powi(2);
+    let want = 4.0 * ea / (3.0 * 2f64.sqrt() * 0.5e-3f64.powi(2));
+    assert_rel(f64_of(&v, "bulk_pa"), want, 1e-6, "bulk modulus");
+    assert_eq!(
+        v["block_tension"][0]["strength_pa"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
+    for bad in ["1,2,3", "2,2", "x"] {
+        let err = fail(&["lattice", "--block", bad]);
+        assert!(
+            err.contains("--block") || err.contains("cells"),
+            "{bad}: {err}"
+        );
+    }
+    assert!(fail(&["lattice", "--realizations", "0"]).contains("--realizations"));
+}

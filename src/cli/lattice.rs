@@ -66,6 +66,7 @@ pub fn run(a: LatticeArgs) -> anyhow::Result<()> {
     );
     let params = load_params(&a.params)?;
     let lattice = Lattice::of(&params)?;
+    let block = cells.map(|c| Block::new(&lattice, c)).transpose()?;
     let p = LatticeProperties::of(&lattice)?;
     let e = &p.elastic;
     let gpa = 1e-9;
@@ -112,8 +113,8 @@ pub fn run(a: LatticeArgs) -> anyhow::Result<()> {
         p.sum_deviation()
     ));
     let mut blocks = Vec::new();
-    if let Some(cells) = cells {
-        let block = Block::new(&lattice, cells)?;
+    if let Some(block) = &block {
+        let cells = block.cells();
         for (axis, name) in [(0, "a1"), (2, "c")] {
             let tests = (1..=a.realizations)
                 .map(|seed| block.tension_drawn(axis, seed))
