@@ -5,7 +5,8 @@
 //! energy), [`critical_energy`] (K_c and its bootstrap), [`distribution`] (F(m)), [`fits`]
 //! (power law), [`astrom`] (the Åström two-term form), [`maps`] (broken-bond maps),
 //! [`crack_planes`] (crack-plane classes), [`report`] (the per-sample reduction, the CSV tables and
-//! `analysis.json`), and [`figures`] (the plots).
+//! `analysis.json`), and [`figures`] (the plots). [`lattice`] gives the crystalline sample's
+//! lattice as a material: its elastic constants and tensile strengths.
 
 pub mod astrom;
 pub mod crack_planes;

@@ -31,8 +31,8 @@
 //! components held at zero by Newton on the strain, with S as its Jacobian) is raised until the
 //! first bond meets the elliptic rule ([`breaking_rule`], the variant's angle) with its
 //! thresholds at their Weibull scales. Every bond of a family is alike here, so this is the
-//! strength without disorder; the Weibull spread of a sample's thresholds makes a real block
-//! weaker.
+//! strength without disorder. [`block`] pulls a periodic block of many cells whose bonds have
+//! drawn thresholds, for the strength with disorder.
 
 pub mod block;
 pub mod cell;
