@@ -366,19 +366,7 @@ mod tests {
     }
 
     fn synthetic(tau: f64, beta: f64, m0: f64, m1: f64) -> MassDistribution {
-        let masses = astrom_draws(1_000_000, tau, beta, m0, m1, 7);
-        let recs: Vec<_> = masses
-            .chunks(20_000)
-            .enumerate()
-            .map(|(r, c)| {
-                let mut rec = record("s", 194.0, r as u32, 0.1);
-                rec.fragment_mass_fractions = c.to_vec();
-                rec
-            })
-            .collect();
-        let refs: Vec<_> = recs.iter().collect();
-        let ms = single_element_mass(refs.iter().copied()).unwrap();
-        mass_distribution(&refs, 194.0, ms).unwrap()
+        distribution_of(&astrom_draws(1_000_000, tau, beta, m0, m1, 7), 50)
     }
 
     #[test]
@@ -427,10 +415,10 @@ mod tests {
         assert!((fit.bin_average(&b).0 / point - 1.0).abs() < 1e-8);
     }
 
-    /// F(m) of `masses` split over four realizations.
-    fn distribution_of(masses: &[f64]) -> MassDistribution {
+    /// F(m) of `masses` split over `runs` realizations.
+    fn distribution_of(masses: &[f64], runs: usize) -> MassDistribution {
         let recs: Vec<_> = masses
-            .chunks(masses.len().div_ceil(4))
+            .chunks(masses.len().div_ceil(runs))
             .enumerate()
             .map(|(r, c)| {
                 let mut rec = record("s", 194.0, r as u32, 0.1);
@@ -454,7 +442,7 @@ mod tests {
                 crate::analysis::fits::tests::power_law_draw(rng.random::<f64>(), TAU_3D, LO, 1.0)
             })
             .collect();
-        let d = distribution_of(&masses);
+        let d = distribution_of(&masses, 4);
         let fit = fit_astrom(&d, Some(TAU_3D)).ok().cloned().unwrap();
         assert!(fit.m0 <= 1.0 && fit.m0 > 0.999, "{fit:?}");
         assert!(fit.m1 > 0.0 && fit.m1 <= 1.0, "{fit:?}");
@@ -465,7 +453,7 @@ mod tests {
         // beta = 0.99999: the power-law term holds 1e-5 of the weight, which 1e5 fragments do
         // not resolve. With tau fixed m0 is left undetermined (3.4e-2 +- 8.7e-2 measured); with
         // tau free, 1 - beta (1.0e-5 +- 2.4e-5). Both are failures, with the reason.
-        let d = distribution_of(&astrom_draws(100_000, TAU_3D, 0.99999, 0.01, 0.1, 11));
+        let d = distribution_of(&astrom_draws(100_000, TAU_3D, 0.99999, 0.01, 0.1, 11), 4);
         for fixed in [Some(TAU_3D), None] {
             let fit = fit_astrom(&d, fixed);
             let FitOutcome::Failed { reason } = &fit else {
@@ -475,7 +463,7 @@ mod tests {
         }
         // Whatever a fit keeps is determined and bounded: 400 fragments of the same form as the
         // recovery test.
-        let d = distribution_of(&astrom_draws(400, TAU_3D, 0.99, 0.01, 0.1, 9));
+        let d = distribution_of(&astrom_draws(400, TAU_3D, 0.99, 0.01, 0.1, 9), 4);
         for fixed in [Some(TAU_3D), None] {
             if let FitOutcome::Ok(f) = fit_astrom(&d, fixed) {
                 assert!(

@@ -22,8 +22,8 @@ use nalgebra::{SMatrix, SVector};
 
 use super::cell::{bonds, geometry};
 use super::sum::{element, frame};
-use super::{Lattice, breaks, strain_tensor};
-use crate::dem::laws::beam::{BeamGeometry, BreakMode, beam_bond};
+use super::{Lattice, strain_tensor};
+use crate::dem::laws::beam::{BeamGeometry, BreakMode, beam_bond, breaking_rule};
 use crate::dem::laws::thresholds::ThresholdLaw;
 use crate::{Error, Result};
 
@@ -292,12 +292,8 @@ impl<'a> Block<'a> {
     /// The smallest load at which a bond of unit-load measures `(s, t)` and thresholds `th`
     /// breaks, with its mode; `None` if no load up to 1e3 breaks it.
     fn critical(&self, (s, t): (f64, f64), th: (f64, f64)) -> Option<(f64, BreakMode)> {
-        let law = ThresholdLaw {
-            strain_scale: th.0,
-            bending_scale: th.1,
-            ..ThresholdLaw::of(&self.lattice.beams)
-        };
-        let at = |l: f64| breaks(&self.lattice.beams, &law, l * s, l * t);
+        let tension_only = self.lattice.beams.tension_only;
+        let at = |l: f64| breaking_rule(l * s, l * t, th.0, th.1, tension_only);
         let mut hi = 1e-6;
         while at(hi).is_none() {
             hi *= 2.0;
