@@ -11,7 +11,6 @@ use rayon::prelude::*;
 
 use crate::dem::laws::beam::beam_bond;
 use crate::dem::laws::hertz::{Body, hertz_contact};
-use crate::dem::laws::plate::plate_contact;
 use crate::dem::simulation::Simulation;
 use crate::specimen::BondLabel;
 
@@ -112,13 +111,16 @@ impl Simulation {
                 .filter(|&k| bonded || b.broken[k])
                 .filter_map(|k| pair(b.i[k], b.j[k])),
         );
+        let boundary = self.boundary();
         out.extend((0..p.len()).filter_map(|a| {
-            plate_contact(&body(a), plate_coeff).map(|r| ContactForce {
-                i: a as u32,
-                j: None,
-                force: r.force_j,
-                branch: [-p.x[a].z * DVec3::Z, DVec3::ZERO],
-            })
+            boundary
+                .contact(&body(a), plate_coeff)
+                .map(|r| ContactForce {
+                    i: a as u32,
+                    j: None,
+                    force: r.force_j,
+                    branch: [boundary.branch(p.x[a]), DVec3::ZERO],
+                })
         }));
         out
     }

@@ -66,6 +66,27 @@ fn a_free_particle_uses_half_its_clearance() {
     assert!(stale(&[(lone, -0.3 * c), (9, 0.16), (8, -0.16)]));
 }
 
+#[test]
+fn a_growth_reserve_leaves_motion_the_rest_of_the_skin() {
+    // Two particles approaching by 0.15 each use 0.3 of a 0.4 skin: fresh without a reserve,
+    // stale once 0.2 of the skin is kept for growth; a free particle's half clearance shrinks
+    // by the reserve too.
+    let x: Vec<DVec3> = (0..10).map(|k| DVec3::new(k as f64, 0.0, 0.0)).collect();
+    let mut list = VerletList::build(&x, &radius_of(10), 0.4, |_, _| false, Isa::detect());
+    let mut d = Drift::default();
+    for k in 0..10 {
+        let dx = [0.0, 0.15, -0.15][usize::from(k == 3) + 2 * usize::from(k == 4)];
+        d.add(DVec3::X * dx, DVec3::ZERO, 0.0);
+    }
+    assert!(!list.observe(&d, 0.0));
+    assert!(!list.observe(&d, 0.09));
+    assert!(list.observe(&d, 0.11));
+    let mut free = Drift::default();
+    free.add(DVec3::X * 0.9, DVec3::ZERO, 2.0);
+    assert!(!list.observe(&free, 0.19));
+    assert!(list.observe(&free, 0.21));
+}
+
 /// The time-step loop's form: one drift per step against the previous step's box centre.
 #[test]
 fn observed_drift_lags_the_shift_by_one_step() {
@@ -76,7 +97,7 @@ fn observed_drift_lags_the_shift_by_one_step() {
         for (p, r) in y.iter().zip(list.reference()) {
             d.add(*p - *r, list.shift(), 0.0);
         }
-        list.observe(&d)
+        list.observe(&d, 0.0)
     };
     // The sample flies at 0.1 per step: each step's test sees 0.1 per particle against the
     // lagged shift (0.1 + 0.1 < 0.4), so flying for 50 steps never makes the list stale.
@@ -262,7 +283,7 @@ fn free_particles_never_miss_a_contact() {
             for ((p, r), c) in x.iter().zip(list.reference()).zip(list.clearance()) {
                 d.add(*p - *r, list.shift(), *c);
             }
-            if list.observe(&d) {
+            if list.observe(&d, 0.0) {
                 list = build(&x);
                 rebuilds += 1;
                 free_seen += list.free_count();

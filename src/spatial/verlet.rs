@@ -178,10 +178,11 @@ impl VerletList {
 
     /// Staleness from a [`Drift`] of every particle's displacement since the build, measured
     /// against [`Self::shift`]; keeps the drift's box centre as the next shift. True once some
-    /// pair may have come closer than the build distance minus the skin.
-    pub fn observe(&mut self, drift: &Drift) -> bool {
+    /// pair may have come closer than the build distance minus the skin, less `reserve` (m):
+    /// the share of the skin that radii may grow into, by at most `reserve` per pair.
+    pub fn observe(&mut self, drift: &Drift, reserve: f64) -> bool {
         self.shift = drift.centre();
-        drift.exceeds(self.skin)
+        drift.exceeds(self.skin - reserve) || drift.free > -reserve
     }
 }
 

@@ -1,6 +1,6 @@
 //! The physical laws of the model, one file each, with their equations in the module docs
 //! (MODEL.md): the beam-truss bond and its breaking rule ([`beam`]), the Hertz contact
-//! ([`hertz`]) and the plate's ([`plate`]), the Weibull thresholds ([`thresholds`]), and the
+//! ([`hertz`]), the plate's ([`plate`]) and the confining wall's ([`wall`]), the Weibull thresholds ([`thresholds`]), and the
 //! integrator's stability estimate ([`stability`]).
 
 pub mod beam;
@@ -8,3 +8,4 @@ pub mod hertz;
 pub mod plate;
 pub mod stability;
 pub mod thresholds;
+pub mod wall;

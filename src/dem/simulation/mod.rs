@@ -21,7 +21,6 @@ use crate::dem::kernels::integrator::{FirstHalf, half_kick};
 use crate::dem::kernels::lanes::Row;
 use crate::dem::laws::beam::{BeamStiffness, BreakMode, beam_bond};
 use crate::dem::laws::hertz::{Body, ContactCoefficients};
-use crate::dem::laws::plate::plate_contact;
 use crate::dem::laws::stability::{
     CriticalStep, bond_frequency, contact_frequency, contact_overlap, damped_critical_step,
     damping_rate,
@@ -34,9 +33,13 @@ use crate::spatial::{Drift, VerletList};
 use crate::specimen::{BondLabel, Sample};
 use crate::{Error, Result};
 
+mod boundary;
+mod confinement;
 mod observe;
 mod stages;
 mod time_step;
+
+pub use boundary::Boundary;
 
 #[cfg(test)]
 pub(crate) mod tests;
@@ -106,6 +109,9 @@ struct ContactTotals {
     force: f64,
     /// Contacts.
     contacts: usize,
+    /// The deepest overlap with the plate over the particle's radius (zero for particle
+    /// contacts).
+    overlap: f64,
 }
 
 impl ContactTotals {
@@ -116,6 +122,7 @@ impl ContactTotals {
             dissipation: self.dissipation + b.dissipation,
             force: self.force + b.force,
             contacts: self.contacts + b.contacts,
+            overlap: self.overlap.max(b.overlap),
         }
     }
 }
@@ -151,10 +158,15 @@ pub struct Ledger {
     pub damping_loss: f64,
     /// Elastic energy released by broken bonds so far.
     pub fracture_loss: f64,
-    /// Normal force on the plate, N.
+    /// Kinetic energy removed by viscous cooling so far ([`Simulation::set_cooling`]; zero
+    /// in an impact).
+    pub cooling_loss: f64,
+    /// Normal force on the plate (or the confining wall), N.
     pub plate_force: f64,
-    /// Particles touching the plate.
+    /// Particles touching the plate (or the confining wall).
     pub plate_contacts: usize,
+    /// The deepest overlap with the plate (or the wall) over the particle's radius.
+    pub plate_overlap: f64,
     /// Overlapping particle pairs.
     pub particle_contacts: usize,
 }
@@ -253,6 +265,19 @@ pub struct Simulation {
     fault: Option<String>,
     /// The lane path of every kernel, chosen once here ([`Self::use_isa`]).
     isa: Isa,
+    /// The plate, or a packing's spherical wall ([`Self::confine`]).
+    boundary: Boundary,
+    /// Velocity factor exp(-dt / tau) of viscous cooling after each step
+    /// ([`Self::set_cooling`]); `None` in an impact.
+    cooling: Option<f64>,
+    /// Particles that never move, and whose pairs are no contacts ([`Self::hold`]); empty
+    /// when none is held.
+    held: Vec<bool>,
+    /// Share of the skin kept for radius growth since the Verlet build, m (zero until radii
+    /// change, [`Self::set_radii`]).
+    growth_reserve: f64,
+    /// Contact radii at the last Verlet build, once radii change.
+    built_radius: Vec<f64>,
 }
 
 impl Simulation {
@@ -359,6 +384,11 @@ impl Simulation {
             built_at: 0.0,
             fault: None,
             isa: Isa::detect(),
+            boundary: Boundary::Plate,
+            cooling: None,
+            held: Vec::new(),
+            growth_reserve: 0.0,
+            built_radius: Vec::new(),
         };
         sim.check_time_step(0.0)?;
         sim.lay_out_bonds();
@@ -394,7 +424,8 @@ impl Simulation {
     /// 5. [`Self::gather_and_kick`]: per-particle sum of bonds (the rows of the chunks that
     ///    cover the particle, or its first-end sum plus its second-end slots), contacts and
     ///    plate, second half kick;
-    /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at a later rebuild).
+    /// 6. [`Self::record_breaks`]: break events (broken slots are compacted at a later rebuild);
+    /// 7. [`Self::cool`]: viscous cooling, where a packing asks for it.
     pub fn step(&mut self, bond_energy: BondEnergy) {
         let dt = self.params.run.time_step_s;
         let mut clock = Instant::now();
@@ -424,6 +455,9 @@ impl Simulation {
         }
         self.record_breaks();
         lap(&mut t.breaks);
+        if let Some(decay) = self.cooling {
+            self.cool(decay);
+        }
         self.timers = t;
     }
 
@@ -448,6 +482,7 @@ impl Simulation {
         self.ledger.contact_energy = bonded.contact_energy + free.energy + plate.energy;
         self.ledger.plate_force = plate.force;
         self.ledger.plate_contacts = plate.contacts;
+        self.ledger.plate_overlap = plate.overlap;
         self.ledger.particle_contacts = bonded.contacts + free.contacts;
         // Damping and friction dissipate at the half-step velocities over the step dt.
         self.ledger.damping_loss +=
@@ -458,6 +493,11 @@ impl Simulation {
     /// contact laws, [`crate::dem::forces`]).
     pub fn contact_coefficients(&self) -> (&ContactCoefficients, &ContactCoefficients) {
         (&self.particle_coeff, &self.plate_coeff)
+    }
+
+    /// The plate, or the spherical wall of a packing.
+    pub fn boundary(&self) -> Boundary {
+        self.boundary
     }
 
     /// Particle positions at t = 0, as the sample was given to [`Self::new`], m.

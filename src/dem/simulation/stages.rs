@@ -53,7 +53,7 @@ impl Simulation {
             // A diverged state is not binned: its cells could number beyond counting.
             return false;
         }
-        let stale = self.contacts.observe(drift);
+        let stale = self.contacts.observe(drift, self.growth_reserve);
         if stale {
             self.rebuild_neighbors();
             self.built_at = self.time + dt;
@@ -128,15 +128,24 @@ impl Simulation {
                 u8::try_from(first.count() + second.count()).unwrap_or(u8::MAX)
             })
             .collect();
-        let partners = &b.j;
+        let (partners, held) = (&b.j, &self.held);
+        // While radii grow, no particle is free: the clearance of a free one leaves no room
+        // for the growth reserve.
+        let growing = self.growth_reserve > 0.0;
         self.contacts = VerletList::build_with_clearance(
             &self.particles.x,
             &self.particles.radius,
             self.skin,
-            |i, j| partners[offsets[i] as usize..offsets[i + 1] as usize].contains(&(j as u32)),
-            |p| intact[p] <= LOOSE_BONDS,
+            |i, j| {
+                partners[offsets[i] as usize..offsets[i + 1] as usize].contains(&(j as u32))
+                    || (!held.is_empty() && held[i] && held[j])
+            },
+            |p| !growing && intact[p] <= LOOSE_BONDS,
             self.isa,
         );
+        if !self.built_radius.is_empty() {
+            self.built_radius.clone_from(&self.particles.radius);
+        }
         self.contact_buffer
             .resize(self.contacts.len(), PairForce::default());
     }
@@ -281,6 +290,7 @@ impl Simulation {
                 dissipation: b.dissipation,
                 force: 0.0,
                 contacts: b.contacts,
+                overlap: 0.0,
             })
             .fold(ContactTotals::default(), ContactTotals::add)
     }
@@ -294,7 +304,7 @@ impl Simulation {
         let (bond_inc, bond_buf) = (&self.bond_incidence, &self.bond_buffer);
         let bond_rows = BondRows::new(&self.bond_layout.spans, &self.bond_rows);
         let (contact_inc, contact_buf) = (&self.contacts.incidence, &self.contact_buffer);
-        let plate = &self.plate_coeff;
+        let (plate, boundary) = (&self.plate_coeff, self.boundary);
         let parts: Vec<ContactTotals> =
             p.v.par_chunks_mut(CHUNK)
                 .zip(p.w.par_chunks_mut(CHUNK))
@@ -303,6 +313,7 @@ impl Simulation {
                 .with_max_len(TASK_CHUNKS)
                 .map(|(c, ((v, w), (f, t)))| {
                     let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
+                    let mut overlap: f64 = 0.0;
                     let mut cover = bond_rows.cursor(c * CHUNK);
                     for k in 0..v.len() {
                         let a = c * CHUNK + k;
@@ -322,13 +333,14 @@ impl Simulation {
                             w: w[k],
                             r: radius[a],
                         };
-                        if let Some(r) = plate_contact(&body, plate) {
+                        if let Some(r) = boundary.contact(&body, plate) {
                             fa += r.force_j;
                             ta += r.torque_j;
                             energy += r.energy;
                             power += r.dissipation;
                             force += r.normal_force;
                             count += 1;
+                            overlap = overlap.max(boundary.overlap(body.x, body.r) / body.r);
                         }
                         f[k] = fa;
                         t[k] = ta;
@@ -349,6 +361,7 @@ impl Simulation {
                         dissipation: power,
                         force,
                         contacts: count,
+                        overlap,
                     }
                 })
                 .collect();
