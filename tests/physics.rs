@@ -1528,3 +1528,59 @@ fn impact_break_records_hold_the_bond_midpoint_in_the_launched_sample() {
     // The records are not the positions at the break: by then the ball has moved.
     assert!(moved > 1e-5, "largest move {moved:e} m");
 }
+
+#[test]
+fn oblique_bounce_slides_by_the_coulomb_law() {
+    // One element hits the plate at 60 degrees from its normal, 1 m/s, with mu = 0.1 and
+    // gamma_t = 0.05 kg/s. The viscous branch gamma_t |v_t| (at least 0.038 N) exceeds the
+    // Coulomb cap mu F_n (at most 6.3e-3 N at this speed) all through the contact, so the
+    // friction is mu F_n throughout, and the contact point slides the whole time
+    // ((2/7) v_t = 0.25 m/s > mu (1 + e) v_n = 0.1 m/s). The tangential impulse is then mu
+    // times the normal one: dv_x = -mu (1 + e) v_n, with e this bounce's normal restitution,
+    // and the spin w_y = mu (1 + e) v_n m a / I, with the lever arm a = r - xi between
+    // r (1 - xi_max / r) and r: below 5 mu (1 + e) v_n / (2 r) by at most xi_max / r.
+    let mut p = Params::default();
+    p.interaction.friction = 0.1;
+    p.interaction.gamma_t = 0.05;
+    let (v, angle) = (1.0f64, 60f64.to_radians());
+    let (v_t, v_n) = (v * angle.sin(), v * angle.cos());
+    let dt = p.run.time_step_s;
+    let z0 = R + 10.0 * v_n * dt;
+    let mut sim = Simulation::new(&particles(&[DVec3::new(0.0, 0.0, z0)]), &p, 1).unwrap();
+    sim.particles.v[0] = DVec3::new(v_t, 0.0, -v_n);
+    let e0 = sim.thermo().total;
+    let mut touched = false;
+    while !(touched && sim.ledger.plate_contacts == 0) {
+        sim.step(BondEnergy::Skip);
+        touched |= sim.ledger.plate_contacts > 0;
+        assert!(sim.steps < 100_000, "the element never left the plate");
+    }
+    let (out, spin) = (sim.particles.v[0], sim.particles.w[0]);
+    let e = out.z / v_n;
+    let impulse = p.interaction.friction * (1.0 + e) * v_n;
+    eprintln!(
+        "oblique: e = {e:.6}, dv_x = {:.9} (Coulomb {impulse:.9}), w_y = {:.6} rad/s \
+         (Coulomb {:.6})",
+        v_t - out.x,
+        spin.y,
+        2.5 * impulse / R
+    );
+    assert!(e > 0.5 && e < 1.0, "normal restitution {e}");
+    assert!(relative(v_t - out.x, impulse) < 1e-4, "tangential impulse");
+    let (m, k) = hertz_plate(&p);
+    let xi_max = (5.0 * m * v_n * v_n / (4.0 * k)).powf(0.4);
+    let rigid = 2.5 * impulse / R;
+    assert!(
+        spin.y <= rigid && spin.y >= rigid * (1.0 - xi_max / R),
+        "spin {} outside [{}, {rigid}]",
+        spin.y,
+        rigid * (1.0 - xi_max / R)
+    );
+    assert!(out.y.abs() < 1e-15 && spin.x.abs() < 1e-9 && spin.z.abs() < 1e-9);
+    // The loss to friction, about 0.17 of the energy, is booked at the half-step velocities,
+    // to first order in dt / t_c (2e-3): the balance closes to 0.17 x 2e-3 (8.5e-5 observed),
+    // where friction left out of the ledger would leave 0.17.
+    let th = sim.thermo();
+    let error = relative(th.total, e0);
+    assert!(error < 3.4e-4, "energy {e0} -> {} ({error:e})", th.total);
+}

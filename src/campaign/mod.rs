@@ -166,8 +166,13 @@ impl Prepared {
     pub fn rerun_command(&self, out: &Path, run: &PlannedRun) -> String {
         let s = &self.campaign.samples[run.sample];
         let dir: PathBuf = out.join("samples").join(&s.name);
+        let angle = if s.angle_deg > 0.0 {
+            format!(" --angle-deg {}", s.angle_deg)
+        } else {
+            String::new()
+        };
         format!(
-            "shatter impact --sample {} --params {} --energy-j {} --seed {} --orientation '{}'",
+            "shatter impact --sample {} --params {} --energy-j {} --seed {} --orientation '{}'{angle}",
             dir.display(),
             dir.join("params.toml").display(),
             run.energy_j,

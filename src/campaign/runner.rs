@@ -71,6 +71,7 @@ pub fn run_one(spec: &SampleSpec, sample: &PreparedSample, run: &PlannedRun) -> 
         let q = parse_orientation(&spec.orientation)?;
         let speed = ImpactSpeed::Energy(run.energy_j);
         let mut imp = Impact::prepare(&sample.sample, &spec.params, speed, q, run.seed)?;
+        imp.aim(spec.angle_deg)?;
         let start = Instant::now();
         let outcome = imp.run(THERMO_EVERY, |_, _| Ok(()))?;
         let wall = start.elapsed().as_secs_f64();

@@ -6,6 +6,7 @@
 //! params = "params.toml"    # optional; Table I defaults otherwise
 //! max_time_us = 400         # optional; overrides run.max_time_s for every sample
 //! orientation = "0,0,0"     # optional; "rx,ry,rz" degrees, as `shatter impact --orientation`
+//! angle_deg = 0             # optional; degrees from the plate normal, as `--angle-deg`
 //!
 //! [[samples]]
 //! kind = "crystalline"      # or "amorphous", "multiphase"; or sample = "path/to/folder"
@@ -19,6 +20,7 @@
 //!                           # the folder's name; letters, digits, '.', '_', '-'
 //! realizations = 10         # optional per-sample override
 //! orientation = "0,30,0"    # optional per-sample override
+//! angle_deg = 30            # optional per-sample override (an oblique impact)
 //! max_time_us = 300         # optional per-sample override
 //! params = "other.toml"     # optional per-sample parameter file (instead of the campaign's)
 //! ```
@@ -66,6 +68,7 @@ struct CampaignFile {
     params: Option<PathBuf>,
     max_time_us: Option<f64>,
     orientation: Option<String>,
+    angle_deg: Option<f64>,
     samples: Vec<SampleEntry>,
 }
 
@@ -81,6 +84,7 @@ struct SampleEntry {
     energies_j: Option<toml::Value>,
     realizations: Option<u32>,
     orientation: Option<String>,
+    angle_deg: Option<f64>,
     max_time_us: Option<f64>,
     params: Option<PathBuf>,
 }
@@ -121,6 +125,10 @@ pub struct SampleSpec {
     pub realizations: u32,
     /// Orientation "rx,ry,rz" (degrees about fixed axes) applied before impact.
     pub orientation: String,
+    /// Angle of the velocity from the plate normal, degrees (0: head-on; left out of the
+    /// fingerprint then, so head-on campaigns keep theirs).
+    #[serde(skip_serializing_if = "is_head_on")]
+    pub angle_deg: f64,
     /// How the sample is made.
     pub source: SampleSource,
     /// The parameters of this sample's runs (the campaign's, with its `max_time_us`).
@@ -321,6 +329,13 @@ fn resolve_sample(
         .or_else(|| file.orientation.clone())
         .unwrap_or_else(|| "0,0,0".into());
     parse_orientation(&orientation).map_err(|err| format!("orientation: {err}"))?;
+    let angle_deg = e.angle_deg.or(file.angle_deg).unwrap_or(0.0);
+    if !(angle_deg.is_finite() && (0.0..90.0).contains(&angle_deg)) {
+        return Err(format!(
+            "angle_deg = {angle_deg} is invalid: expected degrees in [0, 90) from the plate \
+             normal (0 = head-on)"
+        ));
+    }
     let mut params = match &e.params {
         Some(p) => Params::load(&base.join(p)).map_err(|err| format!("params: {err}"))?,
         None => params.clone(),
@@ -339,9 +354,15 @@ fn resolve_sample(
         energies_j,
         realizations,
         orientation,
+        angle_deg,
         source,
         params,
     })
+}
+
+/// Whether an impact angle is head-on (the default, not written).
+fn is_head_on(angle_deg: &f64) -> bool {
+    *angle_deg == 0.0
 }
 
 #[cfg(test)]
@@ -380,6 +401,20 @@ mod tests {
     }
 
     #[test]
+    fn an_oblique_sample_keeps_its_angle_and_head_on_ones_their_resolved_text() {
+        let oblique = parse(&format!("{ONE}energies_j = [1]\nangle_deg = 30\n")).unwrap();
+        assert_eq!(oblique.samples[0].angle_deg, 30.0);
+        assert!(oblique.to_toml_string().contains("angle_deg = 30"));
+        // Head-on (the default) writes no angle, so campaigns made before keep their
+        // fingerprint.
+        let head_on = parse(&format!("{ONE}energies_j = [1]\n")).unwrap();
+        assert_eq!(head_on.samples[0].angle_deg, 0.0);
+        assert!(!head_on.to_toml_string().contains("angle_deg"));
+        let explicit = parse(&format!("{ONE}energies_j = [1]\nangle_deg = 0\n")).unwrap();
+        assert_eq!(explicit.to_toml_string(), head_on.to_toml_string());
+    }
+
+    #[test]
     fn problems_are_named() {
         for (text, needle) in [
             (format!("{ONE}energies_j = []\n"), "energies_j is empty"),
@@ -398,6 +433,14 @@ mod tests {
             (
                 format!("{ONE}energies_j = [1]\norientation = \"1,2\"\n"),
                 "orientation",
+            ),
+            (
+                format!("{ONE}energies_j = [1]\nangle_deg = 90\n"),
+                "angle_deg = 90",
+            ),
+            (
+                format!("{ONE}energies_j = [1]\nangle_deg = -5\n"),
+                "angle_deg = -5",
             ),
             (
                 format!("{ONE}energies_j = [1]\nname = \"a b\"\n"),

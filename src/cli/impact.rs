@@ -49,6 +49,10 @@ pub struct ImpactArgs {
     /// Realization seed: draws the Weibull breaking thresholds.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Angle of the velocity from the plate normal, degrees, tilted towards +x (0 = head-on);
+    /// the speed or energy is that of the whole velocity.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    angle_deg: f64,
     /// Rotation "rx,ry,rz" (degrees about fixed axes) applied to the sample before impact.
     #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
     orientation: String,
@@ -143,6 +147,7 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
         (None, None) => ImpactSpeed::Velocity(120.0),
     };
     let mut impact = Impact::prepare(&sample, &params, speed, orientation, a.seed)?;
+    impact.aim(a.angle_deg)?;
     let dt = params.run.time_step_s;
     let snapshot_every = match a.snapshot_every_us {
         Some(t) => {

@@ -2,7 +2,8 @@
 //!
 //! The sample is turned about its centroid by the requested orientation, centred on the z axis
 //! and placed a small gap above the plate z = 0; every particle gets velocity -v z_hat with
-//! K = (1/2) M v^2. After the first plate contact the run ends once no bond has broken for
+//! K = (1/2) M v^2, or, aimed at an angle a from the plate normal ([`Impact::aim`]),
+//! v (sin a x_hat - cos a z_hat) with the same K. After the first plate contact the run ends once no bond has broken for
 //! `run.quiet_time_s` (the 2008 paper's 50 us rule), or at `run.max_time_s`. With
 //! `run.quiet_break_fraction` f > 0, a quiet time may hold up to f N_bonds breaks.
 
@@ -54,10 +55,12 @@ pub struct Impact {
     pub sim: Simulation,
     /// Sample mass M, kg.
     pub mass: f64,
-    /// Impact speed v, m/s.
+    /// Impact speed v, m/s (of the whole velocity).
     pub velocity: f64,
     /// Collision energy K, J.
     pub energy: f64,
+    /// Angle between the velocity and the plate normal, degrees (0: head-on).
+    pub angle_deg: f64,
     /// Realization seed.
     pub seed: u64,
 }
@@ -159,8 +162,47 @@ impl Impact {
             mass,
             velocity,
             energy,
+            angle_deg: 0.0,
             seed,
         })
+    }
+
+    /// Fires the sample at `angle_deg` degrees from the plate normal, tilted towards +x: every
+    /// particle's velocity becomes v (sin a, 0, -cos a), with the speed and energy unchanged.
+    /// The angle must lie in [0, 90), and the normal speed must still cross the start gap
+    /// within `run.max_time_s`.
+    pub fn aim(&mut self, angle_deg: f64) -> Result<()> {
+        if !(angle_deg.is_finite() && (0.0..90.0).contains(&angle_deg)) {
+            return Err(Error::InvalidInput(format!(
+                "impact angle {angle_deg} degrees is invalid: expected a number in [0, 90) \
+                 degrees from the plate normal (0 = head-on)"
+            )));
+        }
+        let a = angle_deg.to_radians();
+        let normal = self.velocity * a.cos();
+        let p = &self.sim.params;
+        let gap = START_GAP
+            * self
+                .sim
+                .particles
+                .radius
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+        if normal * p.run.max_time_s < gap {
+            return Err(Error::InvalidInput(format!(
+                "at {angle_deg} degrees the speed towards the plate is {normal:e} m/s: the sample \
+                 would not cross its {gap:e} m gap within run.max_time_s = {} s; lower the angle",
+                p.run.max_time_s
+            )));
+        }
+        // Head-on keeps the velocity prepare gave, to the sign of its zeros.
+        if angle_deg > 0.0 {
+            let v = self.velocity * DVec3::new(a.sin(), 0.0, -a.cos());
+            self.sim.particles.v.fill(v);
+        }
+        self.angle_deg = angle_deg;
+        Ok(())
     }
 
     /// Runs to the end, calling `observe` at t = 0, every `thermo_every` steps and at the end.
@@ -265,6 +307,7 @@ impl Impact {
             mass_kg: self.mass,
             energy_j: self.energy,
             velocity_m_s: self.velocity,
+            angle_deg: self.angle_deg,
             orientation_deg,
             seed: self.seed,
             broken_bonds: sim.broken_bonds(),
@@ -372,6 +415,33 @@ mod tests {
                 rest_length: None,
             }],
         }
+    }
+
+    #[test]
+    fn aim_tilts_the_velocity_and_keeps_the_energy() {
+        let speed = ImpactSpeed::Velocity(2.0);
+        let q = DQuat::IDENTITY;
+        let mut imp = Impact::prepare(&rod(), &Params::default(), speed, q, 1).unwrap();
+        let k0 = imp.sim.thermo().kinetic;
+        imp.aim(30.0).unwrap();
+        for v in &imp.sim.particles.v {
+            assert!((*v - DVec3::new(1.0, 0.0, -3f64.sqrt())).length() < 1e-15);
+        }
+        assert!((imp.sim.thermo().kinetic - k0).abs() < 1e-14 * k0);
+        assert_eq!(
+            (imp.angle_deg, imp.velocity, imp.energy),
+            (30.0, 2.0, imp.energy)
+        );
+        for bad in [90.0, 120.0, -1.0, f64::NAN] {
+            let err = imp.aim(bad).unwrap_err().to_string();
+            assert!(err.contains("impact angle"), "{err}");
+        }
+        // A grazing angle whose normal speed cannot cross the start gap in time.
+        let mut p = Params::default();
+        p.run.max_time_s = 1e-7;
+        let mut slow = Impact::prepare(&rod(), &p, ImpactSpeed::Velocity(10.0), q, 1).unwrap();
+        let err = slow.aim(89.999).unwrap_err().to_string();
+        assert!(err.contains("lower the angle"), "{err}");
     }
 
     #[test]

@@ -18,8 +18,10 @@ pub struct Summary {
     pub mass_kg: f64,
     /// Collision energy K, J.
     pub energy_j: f64,
-    /// Impact speed v, m/s.
+    /// Impact speed v, m/s (of the whole velocity).
     pub velocity_m_s: f64,
+    /// Angle between the velocity and the plate normal, degrees (0: head-on).
+    pub angle_deg: f64,
     /// Orientation applied before impact, "rx,ry,rz" degrees about fixed axes.
     pub orientation_deg: String,
     /// Realization seed (Weibull thresholds).

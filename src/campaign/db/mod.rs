@@ -97,7 +97,46 @@ impl CampaignDb {
             layout: 0,
         };
         db.layout = db.check_version()?;
+        db.add_angle_column()?;
         Ok(db)
+    }
+
+    /// Adds `runs.angle_deg` to a file of layout 1 or 2, whose runs were all head-on (0).
+    fn add_angle_column(&mut self) -> Result<()> {
+        if ![
+            schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
+            schema::SCHEMA_WITHOUT_ANGLE,
+        ]
+        .contains(&self.layout)
+        {
+            return Ok(());
+        }
+        let has: bool = self
+            .conn
+            .query_row(
+                "SELECT count(*) FROM pragma_table_info('runs') WHERE name = 'angle_deg'",
+                [],
+                |r| r.get::<_, i64>(0),
+            )
+            .at(&self.path)?
+            > 0;
+        let tx = self.conn.transaction().at(&self.path)?;
+        if !has {
+            tx.execute_batch(
+                "ALTER TABLE runs ADD COLUMN angle_deg REAL;
+                 UPDATE runs SET angle_deg = 0 WHERE status = 'ok';",
+            )
+            .at(&self.path)?;
+        }
+        if self.layout == schema::SCHEMA_WITHOUT_ANGLE {
+            tx.pragma_update(None, "user_version", schema::SCHEMA_VERSION)
+                .at(&self.path)?;
+        }
+        tx.commit().at(&self.path)?;
+        if self.layout == schema::SCHEMA_WITHOUT_ANGLE {
+            self.layout = schema::SCHEMA_VERSION;
+        }
+        Ok(())
     }
 
     /// Opens an existing campaign database; an error names the path when there is none.
@@ -179,12 +218,13 @@ impl CampaignDb {
         if ![
             0,
             schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
+            schema::SCHEMA_WITHOUT_ANGLE,
             schema::SCHEMA_VERSION,
         ]
         .contains(&v)
         {
             return Err(Error::InvalidInput(format!(
-                "{}: database layout version {v} is not one this build reads (versions {} and {})",
+                "{}: database layout version {v} is not one this build reads (versions {} to {})",
                 self.path.display(),
                 schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
                 schema::SCHEMA_VERSION

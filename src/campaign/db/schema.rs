@@ -17,14 +17,18 @@
 //!
 //! SQLite stores NaN as NULL; readers map NULL reals back to NaN. Layout 1 had no `x0, y0, z0`:
 //! such a database is read (its breaks without initial midpoints) but neither resumed nor
-//! merged.
+//! merged. Layouts 1 and 2 had no `runs.angle_deg`; every run of theirs was head-on, and the
+//! column is added with 0 when such a file is opened (a layout 2 file is then layout 3).
 
 use rusqlite::types::Value;
 
 use crate::campaign::runner::FinishedRun;
 
 /// Version of this layout, kept in SQLite's `user_version`.
-pub const SCHEMA_VERSION: i64 = 2;
+pub const SCHEMA_VERSION: i64 = 3;
+
+/// The layout before `runs` held `angle_deg`; opened, it becomes [`SCHEMA_VERSION`].
+pub const SCHEMA_WITHOUT_ANGLE: i64 = 2;
 
 /// The layout before `breaks` held the initial midpoints `x0, y0, z0`; still read.
 pub const SCHEMA_WITHOUT_INITIAL_MIDPOINTS: i64 = 1;
@@ -68,6 +72,7 @@ pub const RUN_COLUMNS: &[(&str, &str)] = &[
     ("wall_gather_s", "REAL"),
     ("wall_breaks_s", "REAL"),
     ("neighbor_rebuilds", "INTEGER"),
+    ("angle_deg", "REAL"),
 ];
 
 /// The statements that create the tables (idempotent).
@@ -205,6 +210,7 @@ pub fn run_values(run: &FinishedRun) -> Vec<Value> {
                 real(w.gather),
                 real(w.breaks),
                 int(w.rebuilds),
+                real(s.angle_deg),
             ]);
         }
     }

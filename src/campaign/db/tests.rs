@@ -32,6 +32,7 @@ pub(super) fn summary(energy_j: f64, seed: u64) -> Summary {
         mass_kg: 1e-6,
         energy_j,
         velocity_m_s: 1.0,
+        angle_deg: 0.0,
         orientation_deg: "0,0,0".into(),
         seed,
         broken_bonds: 1,
@@ -166,4 +167,36 @@ fn an_unknown_layout_is_refused_by_name() {
         .unwrap()
         .to_string();
     assert!(e.contains("layout version 7"), "{e}");
+}
+
+#[test]
+fn a_layout_2_database_gains_head_on_angles() {
+    // Layout 2 had no runs.angle_deg: opened, its ok runs read 0 (every run then was
+    // head-on), its failed ones NULL, and the file is layout 3.
+    let tmp = tempfile::tempdir().unwrap();
+    shard(tmp.path(), &[run(0, true), run(1, false)]);
+    let path = tmp.path().join(DB_FILE);
+    Connection::open(&path)
+        .unwrap()
+        .execute_batch(
+            "UPDATE runs SET angle_deg = 30; ALTER TABLE runs DROP COLUMN angle_deg; \
+             PRAGMA user_version = 2;",
+        )
+        .unwrap();
+    let db = CampaignDb::open(&path).unwrap();
+    let angles: Vec<Option<f64>> = db
+        .conn
+        .prepare("SELECT angle_deg FROM runs ORDER BY realization")
+        .unwrap()
+        .query_map([], |r| r.get(0))
+        .unwrap()
+        .map(|a| a.unwrap())
+        .collect();
+    assert_eq!(angles, vec![Some(0.0), None]);
+    let layout: i64 = db
+        .conn
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .unwrap();
+    assert_eq!(layout, 3);
+    assert!(db.has_initial_midpoints());
 }
