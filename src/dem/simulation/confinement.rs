@@ -97,6 +97,8 @@ impl Simulation {
         }
         p.radius.copy_from_slice(radius);
         let rebuild = if self.built_radius.is_empty() {
+            // Marks the radii as set: the rebuild below records them.
+            self.built_radius = vec![0.0; radius.len()];
             true
         } else {
             let grown = radius
@@ -113,7 +115,6 @@ impl Simulation {
             }
         };
         if rebuild {
-            self.built_radius = radius.to_vec();
             self.rebuild_neighbors();
             self.built_at = self.time;
             self.timers.rebuilds += 1;
