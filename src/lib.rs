@@ -8,6 +8,7 @@
 
 pub mod analysis;
 pub mod campaign;
+pub mod crush;
 pub mod dem;
 pub mod error;
 pub mod impact;

@@ -956,3 +956,121 @@ fn lattice_reports_the_constants_and_refuses_a_bad_block() {
     }
     assert!(fail(&["lattice", "--realizations", "0"]).contains("--realizations"));
 }
+
+// ---------------------------------------------------------------------------------------------
+// Crushing tests
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn crush_writes_its_files_and_its_work_is_the_force_over_the_travel() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("crush");
+    let stdout = ok(&[
+        "crush",
+        "--radius-mm",
+        "2",
+        "--max-displacement-mm",
+        "0.05",
+        "--every",
+        "20",
+        "-o",
+        path_str(&out),
+    ]);
+    assert!(stdout.contains("peak force"), "{stdout}");
+    for f in [
+        "summary.json",
+        "crush.csv",
+        "fragments.csv",
+        "broken_bonds.csv",
+        "params.toml",
+        "force_displacement.png",
+        "vtk/shatter.pvd",
+    ] {
+        assert!(out.join(f).is_file(), "{f} not written");
+    }
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["test"], "crush");
+    assert_eq!(s["end_reason"], "max_displacement");
+    let num = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k} missing"));
+    assert!(num("energy_balance_error") < 1e-3, "{s}");
+    // The travel ends within one step's travel (2 nm) of the maximum.
+    assert!((num("final_displacement_m") - 0.05e-3).abs() < 3e-9, "{s}");
+
+    let mut r = csv::Reader::from_path(out.join("crush.csv")).unwrap();
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(
+        &header[..5],
+        [
+            "time_s",
+            "displacement_m",
+            "force_top_n",
+            "force_bottom_n",
+            "broken_bonds"
+        ]
+    );
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let rows: Vec<Vec<f64>> = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let (d, f, w) = (
+        col("displacement_m"),
+        col("force_top_n"),
+        col("platen_work_j"),
+    );
+    // The work is the integral of the upper force over the travel: the trapezoid over the
+    // rows (every 20 steps, 40 nm of travel) against the engine's sum over every step. The
+    // force is smooth on that scale; the ball's rigid oscillation (a 125 us period, 6,250
+    // steps) is resolved, so the two sums agree to well within 1%.
+    let integral: f64 = rows
+        .windows(2)
+        .map(|p| 0.5 * (p[0][f] + p[1][f]) * (p[1][d] - p[0][d]))
+        .sum();
+    let work = rows.last().unwrap()[w];
+    assert!(
+        work > 0.0 && (integral - work).abs() < 0.01 * work,
+        "{integral} vs {work}"
+    );
+    assert!((work - num("work_total_j")).abs() <= 1e-12 * work);
+    // The peak is the largest force of the rows, or above it (it is taken at every step).
+    let peak = rows.iter().map(|r| r[f]).fold(0.0, f64::max);
+    assert!(num("peak_force_n") >= peak && num("peak_force_n") < 1.01 * peak);
+
+    ok(&["render", path_str(&out)]);
+    ok(&["report", path_str(&out)]);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("compressed between two platens"), "headline");
+    assert!(html.contains("peak_force_n"), "breakage table");
+    assert!(out.join("report/force_displacement.png").is_file());
+    // A second run replaces the first; an impact may not take the folder.
+    let err = fail(&["impact", "--radius-mm", "2", "-o", path_str(&out)]);
+    assert!(err.contains("shatter crush"), "{err}");
+}
+
+#[test]
+fn crush_refuses_bad_settings_before_it_makes_a_folder() {
+    for (extra, named) in [
+        (&["--speed-m-s", "0"][..], "--speed-m-s"),
+        (&["--speed-m-s", "-0.1"][..], "--speed-m-s"),
+        (&["--speed-m-s", "nan"][..], "--speed-m-s"),
+        (
+            &["--stop-force-fraction", "1.5"][..],
+            "--stop-force-fraction",
+        ),
+        (&["--max-displacement-mm", "0"][..], "--max-displacement-mm"),
+        (
+            &["--max-displacement-mm", "100"][..],
+            "--max-displacement-mm",
+        ),
+        (&["--every", "0"][..], "--every"),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("crush");
+        let mut args = vec!["crush", "--radius-mm", "2", "-o", path_str(&out)];
+        args.extend_from_slice(extra);
+        let err = fail(&args);
+        assert!(err.contains(named), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} made its folder");
+    }
+}

@@ -1584,3 +1584,161 @@ fn oblique_bounce_slides_by_the_coulomb_law() {
     let error = relative(th.total, e0);
     assert!(error < 3.4e-4, "energy {e0} -> {} ({error:e})", th.total);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Crushing between two platens.
+
+/// Presses `sample`, resting on the plate, with the upper platen closing at `speed` from its
+/// highest surface, for `travel` m; `(travel, upper force, lower force, P_z)` every `every`
+/// steps, and at the end the trapezoid sum of (lower - upper force) dt, the impulse the
+/// platens gave, with P_z.
+fn press(
+    sample: &Sample,
+    params: &Params,
+    speed: f64,
+    travel: f64,
+    every: u64,
+) -> (Vec<[f64; 4]>, f64, f64) {
+    let top = sample
+        .position
+        .iter()
+        .zip(&sample.radius)
+        .map(|(p, r)| p.z + r)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let mut sim = Simulation::new(sample, params, 1).unwrap();
+    sim.press(top, -speed).unwrap();
+    let dt = params.run.time_step_s;
+    let (mut rows, mut impulse, mut net) = (Vec::new(), 0.0, 0.0);
+    while top - sim.platen_height().unwrap() < travel {
+        sim.step(BondEnergy::Skip);
+        let l = &sim.ledger;
+        let now = l.plate_force - l.platen_force;
+        impulse += 0.5 * (net + now) * dt;
+        net = now;
+        if sim.steps.is_multiple_of(every) {
+            let d = top - sim.platen_height().unwrap();
+            let p_z = sim.thermo_after_step().momentum.z;
+            rows.push([d, l.platen_force, l.plate_force, p_z]);
+        }
+    }
+    (rows, impulse, sim.thermo_after_step().momentum.z)
+}
+
+#[test]
+fn element_between_platens_follows_hertz() {
+    // One element on the plate, the upper platen closing at V from its top. Each contact
+    // carries F = k xi^(3/2), k = (4/3) E* sqrt(R), and the two overlaps share the travel d.
+    // Quasi-statically they are equal, F = k (d/2)^(3/2). The platen excites the element's
+    // oscillation between the two contacts, of amplitude about V / omega with
+    // omega = sqrt(2 k' / m), k' = (3/2) k sqrt(d/2): 1.4e-9 m against d/2 >= 0.5 um at
+    // 1e-3 m/s, so the overlaps and the forces are within 0.3% and 0.45% of the static ones,
+    // inside the 1% asked.
+    let p = Params::default();
+    let sample = particles(&[DVec3::new(0.0, 0.0, R)]);
+    let (rows, _, _) = press(&sample, &p, 1e-3, 2e-6, 1000);
+    let (_, k) = hertz_plate(&p);
+    let mut checked = 0;
+    for &[d, top, bottom, _] in rows.iter().filter(|r| r[0] >= 1e-6) {
+        let hertz = k * (0.5 * d).powf(1.5);
+        assert!(
+            relative(top, hertz) < 0.01 && relative(bottom, hertz) < 0.01,
+            "d = {d:e} m: forces {top:e} (upper) and {bottom:e} N (lower), Hertz {hertz:e} N"
+        );
+        checked += 1;
+    }
+    let &[d, top, bottom, _] = rows.last().unwrap();
+    eprintln!(
+        "element between platens: d = {d:e} m, upper {top:e} N, lower {bottom:e} N, Hertz {:e} N",
+        k * (0.5 * d).powf(1.5)
+    );
+    assert!(checked >= 90, "{checked} rows checked");
+}
+
+/// An hcp ball of `radius` resting on the plate: its lowest surface at z = 0.
+fn ball_on_plate(radius: f64) -> Sample {
+    let mut s = hcp_ball(radius, DVec3::ZERO);
+    let lowest = s
+        .position
+        .iter()
+        .zip(&s.radius)
+        .map(|(p, r)| p.z - r)
+        .fold(f64::INFINITY, f64::min);
+    for p in &mut s.position {
+        p.z -= lowest;
+    }
+    s
+}
+
+#[test]
+fn bonded_ball_between_platens_is_as_stiff_as_its_tip_contacts() {
+    // An unbreakable hcp ball of radius 2 mm (389 elements) stands on one element at its
+    // bottom and touches the upper platen with one at its top. Its compliance is that of those
+    // two element-platen Hertz contacts, F = k xi^(3/2) each, in series with the ball's own
+    // deformation. The ball's body can only add compliance, so F(d) <= k (d/2)^(3/2), the rigid
+    // ball. If the body flattened like an elastic sphere of the lattice's moduli (E = 12.0 GPa,
+    // nu = 0.05, `shatter lattice`: F = (4/3) E* sqrt(R_b) xi_b^(3/2)), the ball would be
+    // softer than the series of the two, d/2 = (F / k)^(2/3) + (F / k_b)^(2/3). The body's
+    // share of d is measured between these: the ball is as stiff as its tip contacts, within
+    // the continuum's compliance, and continuum Hertz alone (the ball as an elastic sphere
+    // touching the platens over many elements) is over ten times too stiff at this
+    // resolution. The mean of the two platen forces cancels the ball's rigid oscillation
+    // between the contacts to first order.
+    let p = unbreakable(Params::default());
+    let ball = ball_on_plate(2e-3);
+    assert_eq!(ball.len(), 389);
+    let (rows, _, _) = press(&ball, &p, 0.1, 0.1e-3, 1000);
+    let (_, k) = hertz_plate(&p);
+    let e_star = 12.0e9 / (1.0 - 0.05f64.powi(2));
+    let k_ball = 4.0 / 3.0 * e_star * (2e-3 + R).sqrt();
+    let mut checked = 0;
+    for &[d, top, bottom, _] in rows.iter().filter(|r| r[0] >= 0.03e-3) {
+        let f = 0.5 * (top + bottom);
+        let rigid = k * (0.5 * d).powf(1.5);
+        let series_d = 2.0 * ((f / k).powf(2.0 / 3.0) + (f / k_ball).powf(2.0 / 3.0));
+        let continuum = k_ball * (0.5 * d).powf(1.5);
+        assert!(
+            f <= rigid && d <= series_d && f < 0.1 * continuum,
+            "d = {d:e} m: F = {f:e} N; rigid ball {rigid:e} N, series travel {series_d:e} m, \
+             continuum {continuum:e} N"
+        );
+        checked += 1;
+    }
+    let &[d, top, bottom, _] = rows.last().unwrap();
+    let f = 0.5 * (top + bottom);
+    eprintln!(
+        "ball between platens: d = {d:e} m, F = {f:e} N; rigid ball {:e} N, continuum Hertz \
+         {:e} N",
+        k * (0.5 * d).powf(1.5),
+        k_ball * (0.5 * d).powf(1.5)
+    );
+    assert!(checked >= 50, "{checked} rows checked");
+}
+
+#[test]
+fn platen_forces_balance_the_ball_momentum_and_agree_when_slow() {
+    // Newton: the lower platen's force less the upper one's is the rate of change of the
+    // ball's momentum, and velocity Verlet keeps P_z equal to the trapezoid sum of the
+    // reported forces to rounding. Loading slowly, the two forces differ only by the ball's
+    // rigid oscillation between the contacts, which the platen's arrival excites in
+    // proportion to its speed: halving the speed about halves their difference.
+    let p = unbreakable(Params::default());
+    let ball = ball_on_plate(2e-3);
+    let spread = |speed: f64| {
+        let (rows, impulse, p_z) = press(&ball, &p, speed, 0.06e-3, 100);
+        let scale = rows.iter().map(|r| r[1]).fold(0.0, f64::max) * 0.06e-3 / speed;
+        assert!(
+            (p_z - impulse).abs() < 1e-9 * scale,
+            "P_z {p_z:e} against the impulse {impulse:e} N s (scale {scale:e})"
+        );
+        // The rms difference over the last two thirds, where the forces are well above zero,
+        // over the mean force there.
+        let late: Vec<_> = rows.iter().filter(|r| r[0] >= 0.02e-3).collect();
+        let rms =
+            (late.iter().map(|r| (r[1] - r[2]).powi(2)).sum::<f64>() / late.len() as f64).sqrt();
+        let mean = late.iter().map(|r| 0.5 * (r[1] + r[2])).sum::<f64>() / late.len() as f64;
+        rms / mean
+    };
+    let (fast, slow) = (spread(0.2), spread(0.1));
+    eprintln!("platen forces: rms difference / mean force {fast:.4} at 0.2 m/s, {slow:.4} at 0.1");
+    assert!(slow < 0.65 * fast && slow < 0.1, "{fast} -> {slow}");
+}

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use shatter::impact::{Impact, ImpactSpeed};
@@ -13,19 +13,11 @@ use shatter::output::folder::{self, FolderCommand};
 use shatter::output::{
     ThermoWriter, VtkSeries, write_breaks, write_fragments, write_params, write_summary,
 };
-use shatter::sample::{amorphous, io, multiphase, orientation::parse_orientation};
+use shatter::sample::orientation::parse_orientation;
 
-use super::sample::{CrystallineArgs, VtkArgs, load_params};
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum Kind {
-    /// hcp sphere (type I), generated from --radius-mm.
-    Crystalline,
-    /// Random packing, Voronoi-bonded (type II), from --radius-mm and --sample-seed.
-    Amorphous,
-    /// Crystallites in an amorphous matrix (type III), from --radius-mm and --sample-seed.
-    Multiphase,
-}
+use super::sample::{
+    CrystallineArgs, Kind, VtkArgs, load_params, observation_steps, obtain_sample,
+};
 
 #[derive(Args)]
 pub struct ImpactArgs {
@@ -76,11 +68,6 @@ pub struct ImpactArgs {
     overwrite: bool,
 }
 
-/// Greatest common divisor (for the observation interval of thermo rows and snapshots).
-fn gcd(a: u64, b: u64) -> u64 {
-    if b == 0 { a } else { gcd(b, a % b) }
-}
-
 pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     let mut params = load_params(&a.generator.params)?;
     a.vtk.apply(&mut params);
@@ -105,41 +92,7 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     {
         eprintln!("{line}");
     }
-    let (sample, source) = match &a.sample {
-        Some(dir) => (
-            io::read_sample(dir).context("reading the sample folder")?,
-            dir.display().to_string(),
-        ),
-        None => match a.kind {
-            Kind::Crystalline => (
-                a.generator.generate(&params)?,
-                format!(
-                    "crystalline radius_mm={} lattice_rotation={}",
-                    a.generator.radius_mm, a.generator.lattice_rotation
-                ),
-            ),
-            Kind::Amorphous => (
-                amorphous::amorphous_sphere(a.generator.radius_mm * 1e-3, &params, a.sample_seed)?
-                    .0,
-                format!(
-                    "amorphous radius_mm={} sample_seed={}",
-                    a.generator.radius_mm, a.sample_seed
-                ),
-            ),
-            Kind::Multiphase => (
-                multiphase::multiphase_sphere(
-                    a.generator.radius_mm * 1e-3,
-                    &params,
-                    a.sample_seed,
-                )?
-                .0,
-                format!(
-                    "multiphase radius_mm={} sample_seed={}",
-                    a.generator.radius_mm, a.sample_seed
-                ),
-            ),
-        },
-    };
+    let (sample, source) = obtain_sample(&a.sample, a.kind, &a.generator, a.sample_seed, &params)?;
     let orientation = parse_orientation(&a.orientation)?;
     let speed = match (a.energy_j, a.velocity_m_s) {
         (Some(k), _) => ImpactSpeed::Energy(k),
@@ -148,22 +101,8 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     };
     let mut impact = Impact::prepare(&sample, &params, speed, orientation, a.seed)?;
     impact.aim(a.angle_deg)?;
-    let dt = params.run.time_step_s;
-    let snapshot_every = match a.snapshot_every_us {
-        Some(t) => {
-            anyhow::ensure!(
-                t.is_finite() && t * 1e-6 >= dt,
-                "--snapshot-every-us {t} is invalid: expected a finite number of us of at least \
-                 one time step ({} us)",
-                dt * 1e6
-            );
-            Some(((t * 1e-6 / dt).round() as u64).max(1))
-        }
-        None => None,
-    };
-    // Thermo rows and snapshots are taken at the steps that are multiples of their intervals;
-    // the run observes every gcd of the two.
-    let observe_every = snapshot_every.map_or(a.thermo_every, |s| gcd(s, a.thermo_every));
+    let (snapshot_every, observe_every) =
+        observation_steps(a.snapshot_every_us, params.run.time_step_s, a.thermo_every)?;
     // From here on, a run that fails leaves no summary.json.
     if early.is_none() {
         folder::claim(&a.out, FolderCommand::Impact, a.overwrite)

@@ -10,6 +10,7 @@ macro_rules! say {
 
 mod bench;
 mod campaign;
+mod crush;
 mod impact;
 mod lattice;
 mod render;
@@ -34,6 +35,8 @@ struct Cli {
 enum Command {
     /// Fire a bonded sample at the hard plate and report its fragments.
     Impact(impact::ImpactArgs),
+    /// Compress a bonded sample between two platens and report its breakage force.
+    Crush(crush::CrushArgs),
     /// Generate a sample and write it as a sample folder.
     Sample(sample::SampleArgs),
     /// Measure ns per bond-step and per particle-step.
@@ -87,6 +90,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     let pool = pool.build()?;
     pool.install(|| match cli.command {
         Command::Impact(a) => impact::run(a),
+        Command::Crush(a) => crush::run(a),
         Command::Sample(a) => sample::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Campaign(a) => campaign::run(a, rayon::current_num_threads()),

@@ -35,7 +35,8 @@ pub struct BondForce {
     pub length: f64,
 }
 
-/// The force of one contact: between particles i and j, or between particle i and the plate.
+/// The force of one contact: between particles i and j, or between particle i and the plate
+/// (or another rigid surface of the boundary).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactForce {
     /// First particle.
@@ -112,16 +113,18 @@ impl Simulation {
                 .filter_map(|k| pair(b.i[k], b.j[k])),
         );
         let boundary = self.boundary();
-        out.extend((0..p.len()).filter_map(|a| {
-            boundary
-                .contact(&body(a), plate_coeff)
-                .map(|r| ContactForce {
-                    i: a as u32,
-                    j: None,
-                    force: r.force_j,
-                    branch: [boundary.branch(p.x[a]), DVec3::ZERO],
-                })
-        }));
+        for surface in std::iter::once(boundary.lower()).chain(boundary.upper()) {
+            out.extend((0..p.len()).filter_map(|a| {
+                surface
+                    .contact(&body(a), plate_coeff)
+                    .map(|r| ContactForce {
+                        i: a as u32,
+                        j: None,
+                        force: r.force_j,
+                        branch: [surface.branch(p.x[a]), DVec3::ZERO],
+                    })
+            }));
+        }
         out
     }
 }

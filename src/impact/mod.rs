@@ -253,7 +253,7 @@ impl Impact {
                     BondEnergy::Skip
                 });
                 if let Some(what) = self.sim.fault() {
-                    return Err(self.diverged(format!(
+                    return Err(self.sim.diverged(format!(
                         "{what}; the integration is unstable: lower run.time_step_s, or the \
                          contact damping interaction.gamma_n and gamma_t"
                     )));
@@ -335,14 +335,14 @@ impl Impact {
     fn thermo_checked(&self, e0: f64) -> Result<Thermo> {
         let th = self.sim.thermo_after_step();
         if !th.total.is_finite() || !th.momentum.is_finite() {
-            return Err(self.diverged(
+            return Err(self.sim.diverged(
                 "the total energy or momentum is not finite; lower run.time_step_s".into(),
             ));
         }
         let limit = self.sim.params.run.max_energy_error;
         let error = (th.total - e0).abs() / e0;
         if error.is_nan() || error > limit {
-            return Err(self.diverged(format!(
+            return Err(self.sim.diverged(format!(
                 "the energy balance is off by {error:.3e} of the initial {e0:.4e} J, beyond \
                  run.max_energy_error = {limit}; the integration is unstable: lower \
                  run.time_step_s (now {:e} s), or the contact damping interaction.gamma_n and \
@@ -352,32 +352,13 @@ impl Impact {
         }
         Ok(th)
     }
-
-    fn diverged(&self, what: String) -> Error {
-        Error::Diverged {
-            step: self.sim.steps,
-            time: self.sim.time,
-            what,
-        }
-    }
 }
 
 /// Refuses a quiet time shorter than an elastic wave takes to cross the sample, 2 R / c with
 /// c = sqrt(E_b / rho) (the fastest beam material's bar speed): a run would end as quiet before
 /// a crack could have run across it.
 fn check_quiet_time(s: &Sample, params: &Params) -> Result<()> {
-    let c = s.centroid();
-    let reach = s
-        .position
-        .iter()
-        .zip(&s.radius)
-        .map(|(p, r)| (*p - c).length() + r)
-        .fold(0.0, f64::max);
-    let e_b = crate::specimen::BondLabel::ALL
-        .iter()
-        .map(|&l| params.bonds.resolve(&params.beams, l).youngs_modulus_pa)
-        .fold(0.0, f64::max);
-    let transit = 2.0 * reach / (e_b / params.elements.density_kg_m3).sqrt();
+    let transit = wave_transit_time(s, params);
     let quiet = params.run.quiet_time_s;
     if quiet < transit {
         return Err(Error::param(
@@ -391,6 +372,23 @@ fn check_quiet_time(s: &Sample, params: &Params) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// The time an elastic wave takes to cross the sample, 2 R / c, with R its reach from the
+/// centroid and c = sqrt(E_b / rho) the fastest beam material's bar speed, s.
+pub fn wave_transit_time(s: &Sample, params: &Params) -> f64 {
+    let c = s.centroid();
+    let reach = s
+        .position
+        .iter()
+        .zip(&s.radius)
+        .map(|(p, r)| (*p - c).length() + r)
+        .fold(0.0, f64::max);
+    let e_b = crate::specimen::BondLabel::ALL
+        .iter()
+        .map(|&l| params.bonds.resolve(&params.beams, l).youngs_modulus_pa)
+        .fold(0.0, f64::max);
+    2.0 * reach / (e_b / params.elements.density_kg_m3).sqrt()
 }
 
 #[cfg(test)]

@@ -4,9 +4,9 @@
 //! - A folder that holds an earlier result of the same command is replaced whole: its old
 //!   files go first, so no file of the earlier result can pass for one of the new. A folder is
 //!   a command's result when its [`MARKER`] names the command, or (folders written before the
-//!   marker existed) when it holds the command's main file (`summary.json`, `particles.csv`,
-//!   `campaign.sqlite`) and nothing but files that command writes. Only the command's own
-//!   files are removed: a result folder that also holds other files is refused.
+//!   marker existed) when it holds the command's main file (`summary.json`, `crush.csv`,
+//!   `particles.csv`, `campaign.sqlite`) and nothing but files that command writes. Only the
+//!   command's own files are removed: a result folder that also holds other files is refused.
 //! - A campaign folder is resumed, never cleared ([`claim_campaign`]).
 //! - A folder that holds anything else is refused, unless the caller was told to overwrite it
 //!   (and never when it is the current folder or holds it).
@@ -26,6 +26,8 @@ pub const MARKER: &str = ".shatter";
 pub enum FolderCommand {
     /// `shatter impact`.
     Impact,
+    /// `shatter crush`.
+    Crush,
     /// `shatter sample`.
     Sample,
     /// `shatter campaign`.
@@ -37,6 +39,7 @@ impl FolderCommand {
     pub fn name(self) -> &'static str {
         match self {
             FolderCommand::Impact => "impact",
+            FolderCommand::Crush => "crush",
             FolderCommand::Sample => "sample",
             FolderCommand::Campaign => "campaign",
         }
@@ -46,6 +49,7 @@ impl FolderCommand {
     fn main_file(self) -> &'static str {
         match self {
             FolderCommand::Impact => "summary.json",
+            FolderCommand::Crush => "crush.csv",
             FolderCommand::Sample => "particles.csv",
             FolderCommand::Campaign => "campaign.sqlite",
         }
@@ -61,6 +65,19 @@ impl FolderCommand {
                 "broken_bonds.csv",
                 "summary.json",
                 "summary.json.partial",
+                "vtk",
+                "render",
+                "report",
+                "report.html",
+            ],
+            FolderCommand::Crush => &[
+                "params.toml",
+                "crush.csv",
+                "fragments.csv",
+                "broken_bonds.csv",
+                "summary.json",
+                "summary.json.partial",
+                "force_displacement.png",
                 "vtk",
                 "render",
                 "report",

@@ -1,10 +1,14 @@
 //! Writers of the per-run result files (all SI units; CSV with a header row).
 //!
-//! - `summary.json`: one object, see [`Summary`].
+//! - `summary.json`: one object, see [`Summary`](crate::impact::Summary) (an impact) or [`CrushSummary`](crate::crush::CrushSummary) (a crushing
+//!   test, whose `test` is `crush`).
 //! - `thermo.csv`: `time_s, kinetic_j, rotational_j, bond_energy_j, contact_energy_j,
 //!   damping_loss_j, fracture_loss_j, energy_total_j, plate_force_n, broken_bonds, momentum_x,
 //!   momentum_y, momentum_z, angular_momentum_x, angular_momentum_y, angular_momentum_z`;
 //!   rows are flushed as they are written, so an interrupted run keeps what it computed.
+//! - `crush.csv`: `time_s, displacement_m, force_top_n, force_bottom_n, broken_bonds,
+//!   kinetic_j, rotational_j, bond_energy_j, contact_energy_j, damping_loss_j, fracture_loss_j,
+//!   platen_work_j, energy_total_j, momentum_z`; flushed row by row like `thermo.csv`.
 //! - `fragments.csv`: `id, n_particles, mass_kg, mass_fraction, com_x, com_y, com_z, v_x, v_y,
 //!   v_z`, largest fragment first (id 0).
 //! - `broken_bonds.csv`: `time_s, x, y, z, nx, ny, nz, label, mode, bond, x0, y0, z0`: bond
@@ -16,9 +20,11 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
+
 use crate::analysis::Fragment;
+use crate::crush::CrushRow;
 use crate::dem::{BreakEvent, Thermo};
-use crate::impact::Summary;
 use crate::params::Params;
 use crate::{Error, Result};
 
@@ -34,8 +40,8 @@ fn csv_err(path: &Path, e: csv::Error) -> Error {
 
 /// Writes `summary.json` into `dir`, under a temporary name renamed into place: a run
 /// interrupted while writing it leaves none, and a folder with a `summary.json` holds a run
-/// that finished.
-pub fn write_summary(dir: &Path, s: &Summary) -> Result<()> {
+/// that finished. `s` is a [`Summary`](crate::impact::Summary) or a [`CrushSummary`](crate::crush::CrushSummary).
+pub fn write_summary(dir: &Path, s: &impl Serialize) -> Result<()> {
     let path = dir.join("summary.json");
     let partial = dir.join("summary.json.partial");
     let mut w = create(&partial)?;
@@ -54,7 +60,7 @@ pub fn read_summary(dir: &Path) -> Result<serde_json::Value> {
     if !path.is_file() {
         return Err(Error::InvalidInput(format!(
             "{} has no summary.json: its run did not finish (it failed or was stopped), or this \
-             is not a run folder; run `shatter impact -o {}` again",
+             is not a run folder; run `shatter impact -o {}` (or `crush`) again",
             dir.display(),
             dir.display()
         )));
@@ -63,7 +69,13 @@ pub fn read_summary(dir: &Path) -> Result<serde_json::Value> {
     let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
         Error::InvalidInput(format!("{}: not a valid summary: {e}", path.display()))
     })?;
-    for key in ["n_particles", "end_reason", "energy_j", "broken_bonds"] {
+    // A crushing test has a breakage force where an impact has its energy.
+    let measure = if json.get("test").and_then(|t| t.as_str()) == Some("crush") {
+        "peak_force_n"
+    } else {
+        "energy_j"
+    };
+    for key in ["n_particles", "end_reason", measure, "broken_bonds"] {
         if json.get(key).is_none() {
             return Err(Error::InvalidInput(format!(
                 "{}: not a valid summary: the key `{key}` is missing",
@@ -92,6 +104,14 @@ pub fn params_text(p: &Params) -> String {
     )
 }
 
+/// Creates the CSV file `path` for rows written as they come, with its `header`.
+fn streamed_csv(path: &Path, header: &[&str]) -> Result<csv::Writer<File>> {
+    let f = File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut w = csv::Writer::from_writer(f);
+    w.write_record(header).map_err(|e| csv_err(path, e))?;
+    Ok(w)
+}
+
 /// Streams `thermo.csv`, one flushed row per call.
 pub struct ThermoWriter {
     path: PathBuf,
@@ -102,27 +122,27 @@ impl ThermoWriter {
     /// Creates `thermo.csv` in `dir` and writes its header.
     pub fn create(dir: &Path) -> Result<Self> {
         let path = dir.join("thermo.csv");
-        let f = File::create(&path).map_err(|e| Error::io(&path, e))?;
-        let mut w = csv::Writer::from_writer(f);
-        w.write_record([
-            "time_s",
-            "kinetic_j",
-            "rotational_j",
-            "bond_energy_j",
-            "contact_energy_j",
-            "damping_loss_j",
-            "fracture_loss_j",
-            "energy_total_j",
-            "plate_force_n",
-            "broken_bonds",
-            "momentum_x",
-            "momentum_y",
-            "momentum_z",
-            "angular_momentum_x",
-            "angular_momentum_y",
-            "angular_momentum_z",
-        ])
-        .map_err(|e| csv_err(&path, e))?;
+        let w = streamed_csv(
+            &path,
+            &[
+                "time_s",
+                "kinetic_j",
+                "rotational_j",
+                "bond_energy_j",
+                "contact_energy_j",
+                "damping_loss_j",
+                "fracture_loss_j",
+                "energy_total_j",
+                "plate_force_n",
+                "broken_bonds",
+                "momentum_x",
+                "momentum_y",
+                "momentum_z",
+                "angular_momentum_x",
+                "angular_momentum_y",
+                "angular_momentum_z",
+            ],
+        )?;
         Ok(Self { path, w })
     }
 
@@ -145,6 +165,66 @@ impl ThermoWriter {
         for v in [t.momentum, t.angular_momentum] {
             rec.extend(v.to_array().iter().map(|c| format!("{c:e}")));
         }
+        self.w
+            .write_record(&rec)
+            .map_err(|e| csv_err(&self.path, e))?;
+        self.w.flush().map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+/// Streams `crush.csv`, one flushed row per call.
+pub struct CrushWriter {
+    path: PathBuf,
+    w: csv::Writer<File>,
+}
+
+impl CrushWriter {
+    /// Creates `crush.csv` in `dir` and writes its header.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let path = dir.join("crush.csv");
+        let w = streamed_csv(
+            &path,
+            &[
+                "time_s",
+                "displacement_m",
+                "force_top_n",
+                "force_bottom_n",
+                "broken_bonds",
+                "kinetic_j",
+                "rotational_j",
+                "bond_energy_j",
+                "contact_energy_j",
+                "damping_loss_j",
+                "fracture_loss_j",
+                "platen_work_j",
+                "energy_total_j",
+                "momentum_z",
+            ],
+        )?;
+        Ok(Self { path, w })
+    }
+
+    /// Appends one row and flushes it.
+    pub fn write(&mut self, r: &CrushRow) -> Result<()> {
+        let t = &r.thermo;
+        let l = &t.ledger;
+        let mut rec: Vec<String> = [t.time, r.displacement, r.force_top, r.force_bottom]
+            .iter()
+            .map(|v| format!("{v:e}"))
+            .collect();
+        rec.push(t.broken_bonds.to_string());
+        let energies = [
+            t.kinetic,
+            t.rotational,
+            l.bond_energy,
+            l.contact_energy,
+            l.damping_loss,
+            l.fracture_loss,
+            l.platen_work,
+            t.total,
+            t.momentum.z,
+        ];
+        rec.extend(energies.iter().map(|v| format!("{v:e}")));
         self.w
             .write_record(&rec)
             .map_err(|e| csv_err(&self.path, e))?;

@@ -4,6 +4,11 @@
 //! R = r_i and 1/E* = (1 - nu_p^2)/E^p + (1 - nu_w^2)/E^w. Overlap xi = r_i - z_i; the contact
 //! point lies a distance a = r_i - xi below the centre. The plate is immovable: the force and
 //! torque act on the particle only, and the force on the plate is reported.
+//!
+//! A crushing test adds an upper platen z = h facing down (normal -z) that moves along z at
+//! velocity V_p ([`platen_contact`]): overlap xi = r_i - (h - z_i), contact point a above the
+//! centre, and the relative velocity is the particle's less V_p. The power the platen puts in
+//! is F_p . V_p, with F_p its force on the particle.
 
 use glam::DVec3;
 
@@ -21,6 +26,25 @@ pub fn plate_contact(p: &Body, c: &ContactCoefficients) -> Option<ContactRespons
     // The plate plays body i (at rest), the particle body j, the normal points from plate to it.
     let v_rel = p.v + p.w.cross(-arm * DVec3::Z);
     Some(contact_response(DVec3::Z, xi, p.r, v_rel, 0.0, arm, c))
+}
+
+/// Force (N) and torque (N m) on a particle touching the upper platen z = `height`, which faces
+/// down and moves at `velocity` m/s along z; `None` without overlap.
+#[inline]
+pub fn platen_contact(
+    p: &Body,
+    height: f64,
+    velocity: f64,
+    c: &ContactCoefficients,
+) -> Option<ContactResponse> {
+    let xi = p.r - (height - p.x.z);
+    if xi <= 0.0 {
+        return None;
+    }
+    let arm = p.r - xi;
+    // The platen plays body i, the particle body j, the normal points down from the platen.
+    let v_rel = p.v - velocity * DVec3::Z + p.w.cross(arm * DVec3::Z);
+    Some(contact_response(-DVec3::Z, xi, p.r, v_rel, 0.0, arm, c))
 }
 
 #[cfg(test)]
@@ -49,5 +73,35 @@ mod tests {
             ..p
         };
         assert!(plate_contact(&above, &c).is_none());
+    }
+
+    #[test]
+    fn a_platen_is_the_plate_turned_upside_down_and_moving() {
+        let c = ContactCoefficients::new(3e9, 0.2, 1e12, 0.2, 1e-4, 1e-4, 0.5);
+        // A particle 0.24 mm below the platen at h = 1 mm that moves down at 2 m/s, spinning:
+        // the mirror image of one 0.24 mm above the plate moving up at 2 m/s relative to it.
+        let below = Body {
+            x: DVec3::new(0.1e-3, 0.0, 1e-3 - 0.24e-3),
+            v: DVec3::new(0.3, 0.0, -1.0),
+            w: DVec3::new(0.0, 700.0, 0.0),
+            r: 0.25e-3,
+        };
+        let up = platen_contact(&below, 1e-3, -3.0, &c).unwrap();
+        // Mirrored in z (and the spin's x, y turned as an axial vector), relative to the platen.
+        let mirror = Body {
+            x: DVec3::new(0.1e-3, 0.0, 0.24e-3),
+            v: DVec3::new(0.3, 0.0, -2.0),
+            w: DVec3::new(0.0, -700.0, 0.0),
+            r: 0.25e-3,
+        };
+        let down = plate_contact(&mirror, &c).unwrap();
+        let flip = |v: DVec3| DVec3::new(v.x, v.y, -v.z);
+        let spin = |v: DVec3| DVec3::new(-v.x, -v.y, v.z);
+        assert!((up.force_j - flip(down.force_j)).length() < 1e-12 * down.normal_force);
+        assert!((up.torque_j - spin(down.torque_j)).length() < 1e-12 * down.torque_j.length());
+        assert!((up.energy - down.energy).abs() < 1e-12 * down.energy);
+        assert!((up.dissipation - down.dissipation).abs() < 1e-12 * down.dissipation);
+        assert!(up.force_j.z < 0.0 && up.torque_j.length() > 0.0);
+        assert!(platen_contact(&below, 1.1e-3, -3.0, &c).is_none());
     }
 }

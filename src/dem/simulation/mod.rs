@@ -35,11 +35,12 @@ use crate::{Error, Result};
 
 mod boundary;
 mod confinement;
+mod crushing;
 mod observe;
 mod stages;
 mod time_step;
 
-pub use boundary::Boundary;
+pub use boundary::{Boundary, Surface};
 
 #[cfg(test)]
 pub(crate) mod tests;
@@ -112,6 +113,10 @@ struct ContactTotals {
     /// The deepest overlap with the plate over the particle's radius (zero for particle
     /// contacts).
     overlap: f64,
+    /// Normal force on the upper platen of a crushing test, N.
+    upper_force: f64,
+    /// Power the upper platen puts in, W: its force on the particles dotted with its velocity.
+    upper_power: f64,
 }
 
 impl ContactTotals {
@@ -123,6 +128,8 @@ impl ContactTotals {
             force: self.force + b.force,
             contacts: self.contacts + b.contacts,
             overlap: self.overlap.max(b.overlap),
+            upper_force: self.upper_force + b.upper_force,
+            upper_power: self.upper_power + b.upper_power,
         }
     }
 }
@@ -163,6 +170,13 @@ pub struct Ledger {
     pub cooling_loss: f64,
     /// Normal force on the plate (or the confining wall), N.
     pub plate_force: f64,
+    /// Normal force on the upper platen of a crushing test, N (zero otherwise).
+    pub platen_force: f64,
+    /// Power the upper platen puts in at this step, W.
+    pub platen_power: f64,
+    /// Work the upper platen has done on the particles so far, J: the trapezoidal sum of its
+    /// power over the steps (subtracted in the total).
+    pub platen_work: f64,
     /// Particles touching the plate (or the confining wall).
     pub plate_contacts: usize,
     /// The deepest overlap with the plate (or the wall) over the particle's radius.
@@ -278,6 +292,9 @@ pub struct Simulation {
     growth_reserve: f64,
     /// Contact radii at the last Verlet build, once radii change.
     built_radius: Vec<f64>,
+    /// The upper platen's height at the time it was set, m, and that time, s
+    /// ([`Self::press`]).
+    platen_start: (f64, f64),
 }
 
 impl Simulation {
@@ -389,6 +406,7 @@ impl Simulation {
             held: Vec::new(),
             growth_reserve: 0.0,
             built_radius: Vec::new(),
+            platen_start: (0.0, 0.0),
         };
         sim.check_time_step(0.0)?;
         sim.lay_out_bonds();
@@ -435,6 +453,7 @@ impl Simulation {
             clock = now;
         };
         let mut t = self.timers;
+        self.move_platen(self.time + dt);
         let drift = self.integrate_first_half();
         lap(&mut t.integrate);
         if self.update_neighbors(&drift) {
@@ -481,6 +500,9 @@ impl Simulation {
         self.staged_energy = bonded.stored;
         self.ledger.contact_energy = bonded.contact_energy + free.energy + plate.energy;
         self.ledger.plate_force = plate.force;
+        self.ledger.platen_force = plate.upper_force;
+        self.ledger.platen_work += 0.5 * (self.ledger.platen_power + plate.upper_power) * dt;
+        self.ledger.platen_power = plate.upper_power;
         self.ledger.plate_contacts = plate.contacts;
         self.ledger.plate_overlap = plate.overlap;
         self.ledger.particle_contacts = bonded.contacts + free.contacts;

@@ -62,7 +62,8 @@ impl Simulation {
                 + l.contact_energy
                 + l.damping_loss
                 + l.fracture_loss
-                + l.cooling_loss,
+                + l.cooling_loss
+                - l.platen_work,
             broken_bonds: self.breaks.len(),
             momentum: DVec3::new(s[2], s[3], s[4]),
             angular_momentum: DVec3::new(s[5], s[6], s[7]),

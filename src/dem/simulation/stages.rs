@@ -288,9 +288,8 @@ impl Simulation {
             .map(|b| ContactTotals {
                 energy: b.energy,
                 dissipation: b.dissipation,
-                force: 0.0,
                 contacts: b.contacts,
-                overlap: 0.0,
+                ..ContactTotals::default()
             })
             .fold(ContactTotals::default(), ContactTotals::add)
     }
@@ -304,7 +303,8 @@ impl Simulation {
         let (bond_inc, bond_buf) = (&self.bond_incidence, &self.bond_buffer);
         let bond_rows = BondRows::new(&self.bond_layout.spans, &self.bond_rows);
         let (contact_inc, contact_buf) = (&self.contacts.incidence, &self.contact_buffer);
-        let (plate, boundary) = (&self.plate_coeff, self.boundary);
+        let plate = &self.plate_coeff;
+        let (lower, upper) = (self.boundary.lower(), self.boundary.upper());
         let parts: Vec<ContactTotals> =
             p.v.par_chunks_mut(CHUNK)
                 .zip(p.w.par_chunks_mut(CHUNK))
@@ -313,7 +313,8 @@ impl Simulation {
                 .with_max_len(TASK_CHUNKS)
                 .map(|(c, ((v, w), (f, t)))| {
                     let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
-                    let mut overlap: f64 = 0.0;
+                    let (mut overlap, mut upper_force, mut upper_power): (f64, f64, f64) =
+                        (0.0, 0.0, 0.0);
                     let mut cover = bond_rows.cursor(c * CHUNK);
                     for k in 0..v.len() {
                         let a = c * CHUNK + k;
@@ -333,14 +334,26 @@ impl Simulation {
                             w: w[k],
                             r: radius[a],
                         };
-                        if let Some(r) = boundary.contact(&body, plate) {
+                        if let Some(r) = lower.contact(&body, plate) {
                             fa += r.force_j;
                             ta += r.torque_j;
                             energy += r.energy;
                             power += r.dissipation;
                             force += r.normal_force;
                             count += 1;
-                            overlap = overlap.max(boundary.overlap(body.x, body.r) / body.r);
+                            overlap = overlap.max(lower.overlap(body.x, body.r) / body.r);
+                        }
+                        if let Some(up) = upper
+                            && let Some(r) = up.contact(&body, plate)
+                        {
+                            fa += r.force_j;
+                            ta += r.torque_j;
+                            energy += r.energy;
+                            power += r.dissipation;
+                            upper_force += r.normal_force;
+                            upper_power += r.force_j.dot(up.velocity());
+                            count += 1;
+                            overlap = overlap.max(up.overlap(body.x, body.r) / body.r);
                         }
                         f[k] = fa;
                         t[k] = ta;
@@ -362,6 +375,8 @@ impl Simulation {
                         force,
                         contacts: count,
                         overlap,
+                        upper_force,
+                        upper_power,
                     }
                 })
                 .collect();

@@ -121,6 +121,15 @@ impl Simulation {
         self.speed_bound = speed;
     }
 
+    /// The error of a run that has diverged at this step, for the reason `what`.
+    pub fn diverged(&self, what: String) -> Error {
+        Error::Diverged {
+            step: self.steps,
+            time: self.time,
+            what,
+        }
+    }
+
     /// Why the state has diverged, once a step has found it so (`None` while it is sound).
     pub fn fault(&self) -> Option<&str> {
         self.fault.as_deref()

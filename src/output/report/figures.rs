@@ -1,6 +1,7 @@
 //! The run report's figures, drawn with plotters from the run's own files: the energy budget
-//! and the plate force with the broken bonds over time (`thermo.csv`), and the fragment mass
-//! distribution F(m) of the run (`fragments.csv`, on the campaign analysis' logarithmic bins).
+//! and the plate force with the broken bonds over time (`thermo.csv`), the force-displacement
+//! curve of a crushing test (`crush.csv`), and the fragment mass distribution F(m) of the run
+//! (`fragments.csv`, on the campaign analysis' logarithmic bins).
 
 use std::collections::HashMap;
 use std::ops::Range;
@@ -23,6 +24,8 @@ pub const ENERGY_BUDGET: &str = "energy_budget.png";
 pub const FORCE_AND_BREAKS: &str = "plate_force_broken_bonds.png";
 /// F(m) of the run.
 pub const FRAGMENT_MASSES: &str = "fragment_masses.png";
+/// Platen forces and broken bonds against the platen's travel (a crushing test).
+pub const FORCE_DISPLACEMENT: &str = "force_displacement.png";
 
 /// Figure size, px: as wide as the report's column shows it, so text keeps its size.
 const SIZE: (u32, u32) = (1000, 480);
@@ -92,8 +95,11 @@ impl Columns {
     }
 }
 
-/// The terms of the energy budget: column, legend label, colour.
-const ENERGY_TERMS: [(&str, &str, RGBColor); 7] = [
+/// A term of an energy budget: column, legend label, colour.
+pub type EnergyTerm = (&'static str, &'static str, RGBColor);
+
+/// The terms of an impact's energy budget.
+pub const ENERGY_TERMS: [EnergyTerm; 7] = [
     ("kinetic_j", "kinetic", RGBColor(31, 90, 200)),
     ("rotational_j", "rotational", RGBColor(230, 140, 20)),
     ("bond_energy_j", "bond (stored)", RGBColor(20, 150, 70)),
@@ -105,6 +111,19 @@ const ENERGY_TERMS: [(&str, &str, RGBColor); 7] = [
     ("damping_loss_j", "damping loss", RGBColor(140, 90, 40)),
     ("fracture_loss_j", "fracture loss", RGBColor(210, 40, 40)),
     ("energy_total_j", "total", BLACK),
+];
+
+/// The terms of a crushing test's energy budget: an impact's, and the work the upper platen
+/// did, which the total has taken away.
+pub const CRUSH_ENERGY_TERMS: [EnergyTerm; 8] = [
+    ENERGY_TERMS[0],
+    ENERGY_TERMS[1],
+    ENERGY_TERMS[2],
+    ENERGY_TERMS[3],
+    ENERGY_TERMS[4],
+    ENERGY_TERMS[5],
+    ("platen_work_j", "platen work", RGBColor(0, 160, 170)),
+    ENERGY_TERMS[6],
 ];
 
 /// A padded range from 0 (or the lowest value, if negative) to the highest value.
@@ -232,12 +251,12 @@ const SMALL_TERM: f64 = 0.15;
 
 /// The energy budget over time: every term of `energy_total_j` and the total (top), and the
 /// terms too small to read there on their own scale (bottom).
-pub fn energy_budget(t: &Columns, path: &Path) -> Result<()> {
+pub fn energy_budget(t: &Columns, energy_terms: &[EnergyTerm], path: &Path) -> Result<()> {
     let size = (SIZE.0, 720);
     png(path, size, |root| {
         let time = t.time_us()?;
         let mut terms = Vec::new();
-        for (col, label, color) in ENERGY_TERMS {
+        for &(col, label, color) in energy_terms {
             terms.push((t.column(col)?, label, color));
         }
         let peak = |v: &[f64]| {
@@ -359,6 +378,96 @@ pub fn force_and_breaks(t: &Columns, n_bonds: Option<u64>, path: &Path) -> Resul
         }
         Ok(())
     })
+}
+
+/// A crushing test: the forces on both platens (top) and the broken bonds (bottom) against the
+/// upper platen's travel, the peak force marked.
+pub fn force_displacement(t: &Columns, path: &Path) -> Result<()> {
+    let size = (SIZE.0, 680);
+    png(path, size, |root| {
+        let travel: Vec<f64> = t
+            .column("displacement_m")?
+            .iter()
+            .map(|d| d * 1e3)
+            .collect();
+        let top_force = t.column("force_top_n")?;
+        let bottom_force = t.column("force_bottom_n")?;
+        let broken = t.column("broken_bonds")?;
+        let (charts, legend) = root.split_horizontally(size.0 - LEGEND_PX);
+        let (upper, lower) = charts.split_vertically(size.1 / 2);
+        let x = time_range(&travel);
+        let blue = RGBColor(31, 90, 200);
+        let orange = RGBColor(230, 140, 20);
+        let red = RGBColor(210, 40, 40);
+        let y = from_zero(top_force.iter().chain(bottom_force).copied());
+        let mut chart = ChartBuilder::on(&upper)
+            .caption("Force-displacement", (FONT, CAPTION_PX))
+            .margin(12)
+            .margin_right(40)
+            .x_label_area_size(50)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x.clone(), y.clone())
+            .map_err(|e| e.to_string())?;
+        let axes = ("Platen travel (mm)", "Platen force (N)");
+        mesh(&mut chart, axes.0, axes.1, &ticks(&x), &ticks(&y))?;
+        for (force, color) in [(bottom_force, orange), (top_force, blue)] {
+            chart
+                .draw_series(LineSeries::new(
+                    travel.iter().copied().zip(force.iter().copied()),
+                    color.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?;
+        }
+        let peak = travel
+            .iter()
+            .zip(top_force)
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(d, f)| (*d, *f));
+        if let Some((d, f)) = peak.filter(|p| p.1 > 0.0) {
+            chart
+                .draw_series([Circle::new((d, f), 5, BLACK.stroke_width(2))])
+                .map_err(|e| e.to_string())?;
+            let style = (FONT, TICK_PX + 1).into_font().color(&BLACK);
+            let label = format!("  peak {} N at {} mm", sig_text(f), sig_text(d));
+            chart
+                .draw_series([Text::new(label, (d, f), style)])
+                .map_err(|e| e.to_string())?;
+        }
+        let y = from_zero(broken.iter().copied());
+        let whole = |v: &f64| format!("{v:.0}");
+        let mut chart = ChartBuilder::on(&lower)
+            .caption("Broken bonds", (FONT, CAPTION_PX))
+            .margin(12)
+            .margin_right(40)
+            .x_label_area_size(50)
+            .y_label_area_size(90)
+            .build_cartesian_2d(x.clone(), y.clone())
+            .map_err(|e| e.to_string())?;
+        mesh(&mut chart, axes.0, "Broken bonds", &ticks(&x), &whole)?;
+        chart
+            .draw_series(LineSeries::new(
+                travel.iter().copied().zip(broken.iter().copied()),
+                red.stroke_width(2),
+            ))
+            .map_err(|e| e.to_string())?;
+        side_legend(
+            &legend,
+            &[
+                ("upper platen", blue),
+                ("lower platen", orange),
+                ("broken bonds", red),
+            ],
+        )
+    })
+}
+
+/// A number to three significant figures as plain text, in e-notation outside [1e-3, 1e5).
+fn sig_text(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e5).contains(&v.abs()) {
+        format!("{v:.2e}")
+    } else {
+        super::format::sig(v, 3)
+    }
 }
 
 /// Force below this fraction of its peak counts as the end of the pulse.

@@ -8,12 +8,15 @@
 //!   the plate force and the broken bonds over time (from `thermo.csv`), the run's fragment mass
 //!   distribution (from `fragments.csv`), the pictures of `render/`, then `fragments.csv`,
 //!   `broken_bonds.csv`, `thermo.csv` and `params.toml` collapsed. The figures are also written
-//!   as PNGs into `DIR/report/`.
+//!   as PNGs into `DIR/report/`. A crushing test's folder ([`crush`]) has its breakage force
+//!   and work in the tables, and its force-displacement curve and energy budget from
+//!   `crush.csv` in place of the figures over time.
 //! - A campaign folder (it holds `campaign.sqlite` or `analysis/`), [`campaign`]: a table of
 //!   K_c per sample with its uncertainty, the figures under `analysis/` with captions, the
 //!   analysis' notes, and its CSV tables, `analysis.json` and `params.toml` collapsed.
 
 mod campaign;
+mod crush;
 mod figures;
 mod format;
 mod page;
@@ -32,7 +35,7 @@ pub const FIGURES_DIR: &str = "report";
 /// What kind of folder a report is made of.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FolderKind {
-    /// One impact run (`shatter impact -o`).
+    /// One impact or crushing test (`shatter impact -o`, `shatter crush -o`).
     Run,
     /// A campaign (several runs and their analysis).
     Campaign,
@@ -43,7 +46,9 @@ pub fn folder_kind(dir: &Path) -> Result<FolderKind> {
     if dir.join("campaign.sqlite").is_file() || dir.join("analysis").is_dir() {
         Ok(FolderKind::Campaign)
     } else if dir.join("summary.json").is_file()
-        || marked_command(dir).as_deref() == Some(FolderCommand::Impact.name())
+        || [FolderCommand::Impact, FolderCommand::Crush]
+            .iter()
+            .any(|c| marked_command(dir).as_deref() == Some(c.name()))
     {
         Ok(FolderKind::Run)
     } else {
@@ -53,6 +58,15 @@ pub fn folder_kind(dir: &Path) -> Result<FolderKind> {
             dir.display()
         )))
     }
+}
+
+/// Draws a crushing test's force-displacement curve from `dir/crush.csv` into
+/// `dir/force_displacement.png` and returns its path.
+pub fn force_displacement_figure(dir: &Path) -> Result<PathBuf> {
+    let columns = figures::Columns::read(&dir.join("crush.csv"))?;
+    let png = dir.join(figures::FORCE_DISPLACEMENT);
+    figures::force_displacement(&columns, &png)?;
+    Ok(png)
 }
 
 /// Writes `dir/report.html` and returns its path.

@@ -15,27 +15,35 @@ use super::{FIGURES_DIR, list};
 use crate::output::run_files::read_summary;
 use crate::{Error, Result};
 
-/// Fills `page` with the report of the run folder `dir`.
+/// Fills `page` with the report of the run folder `dir`: an impact's, or a crushing test's
+/// ([`super::crush`]).
 pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
     let json = read_summary(dir)?;
     let s = Summary {
         json: &json,
         used: Default::default(),
     };
+    let out = dir.join(FIGURES_DIR);
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    if s.text("test").as_deref() == Some("crush") {
+        super::crush::write(dir, &s, &out, page)?;
+    } else {
+        impact(dir, &s, &out, page)?;
+    }
+    fragments_and_files(dir, &s, &out, page)
+}
+
+/// An impact's headline, tables and figures over time.
+fn impact(dir: &Path, s: &Summary<'_>, out: &Path, page: &mut Page) -> Result<()> {
     let quiet = quiet_time(dir);
-    page.html(&format!(
-        "<p class=\"headline\">{}</p>",
-        headline(&s, quiet)
-    ));
+    page.html(&format!("<p class=\"headline\">{}</p>", headline(s, quiet)));
     page.section("Summary");
     page.html("<div class=\"tables\">");
-    page.html(&physics_table(&s, quiet));
-    page.html(&timings_table(&s));
+    page.html(&physics_table(s, quiet));
+    page.html(&timings_table(s));
     page.html("</div>");
 
     page.section("Over time");
-    let out = dir.join(FIGURES_DIR);
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
     let thermo = dir.join("thermo.csv");
     match thermo.is_file().then(|| Columns::read(&thermo)) {
         None => page.note("No thermo.csv in this folder: no figures over time."),
@@ -52,7 +60,8 @@ pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
                 s.float("energy_balance_error")
                     .map_or("n/a".into(), |e| sig(e, 2))
             );
-            figure_or_note(page, figures::energy_budget(&t, &png), &png, &caption)?;
+            let drawn = figures::energy_budget(&t, &figures::ENERGY_TERMS, &png);
+            figure_or_note(page, drawn, &png, &caption)?;
             let png = out.join(figures::FORCE_AND_BREAKS);
             let every = t
                 .interval_s()
@@ -66,7 +75,12 @@ pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
             figure_or_note(page, drawn, &png, &caption)?;
         }
     }
+    Ok(())
+}
 
+/// The sections every run report ends with: its fragment masses, the pictures of `render`,
+/// and the data files collapsed.
+fn fragments_and_files(dir: &Path, s: &Summary<'_>, out: &Path, page: &mut Page) -> Result<()> {
     page.section("Fragment masses");
     let fragments = dir.join("fragments.csv");
     let masses = fragments.is_file().then(|| {
@@ -100,7 +114,12 @@ pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
 
     page.section("Pictures");
     let mut pngs = list(&dir.join("render"), "png", false);
-    pngs.extend(list(dir, "png", false));
+    // A crushing test's force-displacement curve has its own section.
+    pngs.extend(
+        list(dir, "png", false)
+            .into_iter()
+            .filter(|p| !p.ends_with(figures::FORCE_DISPLACEMENT)),
+    );
     // The paper's order (Figs. 1, 2, 4), then any others by name.
     pngs.sort_by_key(|p| {
         let name = p.file_name().map(|n| n.to_string_lossy().into_owned());
@@ -121,7 +140,12 @@ pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
     }
 
     page.section("Data files");
-    for file in ["fragments.csv", "broken_bonds.csv", "thermo.csv"] {
+    for file in [
+        "fragments.csv",
+        "broken_bonds.csv",
+        "thermo.csv",
+        "crush.csv",
+    ] {
         let p = dir.join(file);
         if p.is_file() {
             page.csv_collapsed(&p, file)?;
@@ -131,7 +155,12 @@ pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
 }
 
 /// The figure `png` with its caption once drawn, or a note of why it was not.
-fn figure_or_note(page: &mut Page, drawn: Result<()>, png: &Path, caption: &str) -> Result<()> {
+pub(super) fn figure_or_note(
+    page: &mut Page,
+    drawn: Result<()>,
+    png: &Path,
+    caption: &str,
+) -> Result<()> {
     match drawn {
         Ok(()) => page.figure(png, caption),
         Err(e) => {
@@ -142,26 +171,26 @@ fn figure_or_note(page: &mut Page, drawn: Result<()>, png: &Path, caption: &str)
 }
 
 /// `summary.json`, read by key; remembers the keys shown so that the rest can be listed.
-struct Summary<'a> {
-    json: &'a Value,
-    used: std::cell::RefCell<BTreeSet<String>>,
+pub(super) struct Summary<'a> {
+    pub(super) json: &'a Value,
+    pub(super) used: std::cell::RefCell<BTreeSet<String>>,
 }
 
 impl Summary<'_> {
-    fn get(&self, key: &str) -> Option<&Value> {
+    pub(super) fn get(&self, key: &str) -> Option<&Value> {
         self.used.borrow_mut().insert(key.to_string());
         self.json.get(key).filter(|v| !v.is_null())
     }
 
-    fn float(&self, key: &str) -> Option<f64> {
+    pub(super) fn float(&self, key: &str) -> Option<f64> {
         self.get(key).and_then(Value::as_f64)
     }
 
-    fn uint(&self, key: &str) -> Option<u64> {
+    pub(super) fn uint(&self, key: &str) -> Option<u64> {
         self.get(key).and_then(Value::as_u64)
     }
 
-    fn text(&self, key: &str) -> Option<String> {
+    pub(super) fn text(&self, key: &str) -> Option<String> {
         self.get(key).and_then(Value::as_str).map(String::from)
     }
 }
@@ -174,12 +203,12 @@ fn quiet_time(dir: &Path) -> Option<f64> {
 }
 
 /// Microseconds to `digits` significant figures (trailing zeros dropped), with the unit.
-fn us(t: f64, digits: usize) -> String {
+pub(super) fn us(t: f64, digits: usize) -> String {
     format!("{} μs", trimmed(t * 1e6, digits))
 }
 
 /// The sample in words: "a crystalline sample of radius 3 mm", or the folder it came from.
-fn sample_words(source: &str) -> String {
+pub(super) fn sample_words(source: &str) -> String {
     let mut words = source.split_whitespace();
     let kind = words.next().unwrap_or("");
     if !["crystalline", "amorphous", "multiphase"].contains(&kind) {
@@ -262,7 +291,7 @@ fn headline(s: &Summary<'_>, quiet: Option<f64>) -> String {
     text
 }
 
-fn capitalize(s: &str) -> String {
+pub(super) fn capitalize(s: &str) -> String {
     let mut c = s.chars();
     c.next()
         .map(|f| f.to_uppercase().chain(c).collect())
@@ -270,7 +299,7 @@ fn capitalize(s: &str) -> String {
 }
 
 /// A table of groups of (quantity, value, summary.json key) rows.
-fn grouped_table(caption: &str, groups: &[(&str, Vec<[String; 3]>)]) -> String {
+pub(super) fn grouped_table(caption: &str, groups: &[(&str, Vec<[String; 3]>)]) -> String {
     let mut h = format!(
         "<table><caption>{}</caption>\n<tr><th>Quantity</th><th>Value</th>\
          <th>summary.json</th></tr>\n",
@@ -292,7 +321,7 @@ fn grouped_table(caption: &str, groups: &[(&str, Vec<[String; 3]>)]) -> String {
     h
 }
 
-fn row(q: &str, v: Option<String>, key: &str) -> [String; 3] {
+pub(super) fn row(q: &str, v: Option<String>, key: &str) -> [String; 3] {
     [
         q.to_string(),
         v.unwrap_or_else(|| "n/a".into()),
@@ -347,31 +376,7 @@ fn physics_table(s: &Summary<'_>, quiet: Option<f64>) -> String {
                 ),
             ],
         ),
-        (
-            "Fragmentation",
-            vec![
-                num(
-                    "Largest fragment m<sub>1st</sub>/M",
-                    "largest_fragment_mass_fraction",
-                    &|m| sig(m, 3),
-                ),
-                num(
-                    "m<sub>21</sub> (m<sub>2</sub>/m<sub>1</sub> of the others)",
-                    "m21",
-                    &|m| sig(m, 3),
-                ),
-                count("Fragments", "n_fragments"),
-                row(
-                    "Broken bonds",
-                    s.uint("broken_bonds")
-                        .map(|b| match s.float("broken_fraction") {
-                            Some(f) => format!("{} ({})", int(b), percent(f, 3)),
-                            None => int(b),
-                        }),
-                    "broken_bonds, broken_fraction",
-                ),
-            ],
-        ),
+        ("Fragmentation", fragmentation_rows(s)),
         (
             "Energy",
             vec![
@@ -384,21 +389,49 @@ fn physics_table(s: &Summary<'_>, quiet: Option<f64>) -> String {
                 ),
             ],
         ),
-        (
-            "Time",
-            vec![
-                num("First contact", "first_contact_s", &|t| us(t, 3)),
-                num("Last break", "last_break_s", &|t| us(t, 4)),
-                num("Simulated time", "simulated_time_s", &|t| us(t, 4)),
-                row("End", end_reason, "end_reason"),
-            ],
-        ),
+        ("Time", time_rows(s, end_reason)),
     ];
     grouped_table("Physics", &groups)
 }
 
+/// The fragments a run left: m_1st / M, m21, their count and the bonds broken.
+pub(super) fn fragmentation_rows(s: &Summary<'_>) -> Vec<[String; 3]> {
+    let num = |q: &str, key: &str| row(q, s.float(key).map(|m| sig(m, 3)), key);
+    vec![
+        num(
+            "Largest fragment m<sub>1st</sub>/M",
+            "largest_fragment_mass_fraction",
+        ),
+        num(
+            "m<sub>21</sub> (m<sub>2</sub>/m<sub>1</sub> of the others)",
+            "m21",
+        ),
+        row("Fragments", s.uint("n_fragments").map(int), "n_fragments"),
+        row(
+            "Broken bonds",
+            s.uint("broken_bonds")
+                .map(|b| match s.float("broken_fraction") {
+                    Some(f) => format!("{} ({})", int(b), percent(f, 3)),
+                    None => int(b),
+                }),
+            "broken_bonds, broken_fraction",
+        ),
+    ]
+}
+
+/// When things happened: first contact, last break, the simulated time and why it ended.
+pub(super) fn time_rows(s: &Summary<'_>, end_reason: Option<String>) -> Vec<[String; 3]> {
+    let num = |q: &str, key: &str, digits| row(q, s.float(key).map(|t| us(t, digits)), key);
+    vec![
+        num("First contact", "first_contact_s", 3),
+        num("Last break", "last_break_s", 4),
+        num("Simulated time", "simulated_time_s", 4),
+        row("End", end_reason, "end_reason"),
+    ]
+}
+
 /// The run: steps, wall time and the stage timings, then any other key of the summary.
-fn timings_table(s: &Summary<'_>) -> String {
+pub(super) fn timings_table(s: &Summary<'_>) -> String {
     let wall = s.float("wall_time_s");
     let steps = s.uint("steps");
     let mut rows = vec![
