@@ -427,13 +427,19 @@ pub fn force_displacement(t: &Columns, path: &Path) -> Result<()> {
             chart
                 .draw_series([Circle::new((d, f), 5, BLACK.stroke_width(2))])
                 .map_err(|e| e.to_string())?;
+            // Top left, where a curve that rises from zero leaves room.
             let style = (FONT, TICK_PX + 1).into_font().color(&BLACK);
-            let label = format!("  peak {} N at {} mm", sig_text(f), sig_text(d));
+            let label = format!("peak (circle) {} N at {} mm", sig_text(f), sig_text(d));
+            let at = (
+                x.start + 0.02 * (x.end - x.start),
+                y.end - 0.04 * (y.end - y.start),
+            );
             chart
-                .draw_series([Text::new(label, (d, f), style)])
+                .draw_series([Text::new(label, at, style)])
                 .map_err(|e| e.to_string())?;
         }
-        let y = from_zero(broken.iter().copied());
+        // At least ten bonds of range, so that whole-number ticks stay distinct.
+        let y = from_zero(broken.iter().copied().chain([10.0]));
         let whole = |v: &f64| format!("{v:.0}");
         let mut chart = ChartBuilder::on(&lower)
             .caption("Broken bonds", (FONT, CAPTION_PX))
