@@ -1074,3 +1074,40 @@ fn crush_refuses_bad_settings_before_it_makes_a_folder() {
         assert!(!out.exists(), "{extra:?} made its folder");
     }
 }
+
+#[test]
+fn static_friction_holds_a_ball_that_viscous_friction_lets_tilt() {
+    // A 2 mm hcp ball stands on one element at each platen. With the paper's viscous friction
+    // it turns over whole near 0.16 mm of travel (docs/model-notes.md, "Crushing between
+    // platens"); the static friction of `shatter crush` holds it to the travel asked.
+    let tmp = tempfile::tempdir().unwrap();
+    let end = |extra: &[&str], name: &str| {
+        let out = tmp.path().join(name);
+        let mut args = vec![
+            "crush",
+            "--radius-mm",
+            "2",
+            "--max-displacement-mm",
+            "0.22",
+            "--every",
+            "1000",
+            "-o",
+            path_str(&out),
+        ];
+        args.extend_from_slice(extra);
+        let out_text = shatter(&args);
+        assert!(out_text.status.success(), "{}", text(&out_text.stderr));
+        let s: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        (
+            s["end_reason"].as_str().unwrap().to_string(),
+            text(&out_text.stderr),
+        )
+    };
+    let (viscous, warning) = end(&["--viscous-friction"], "viscous");
+    assert_eq!(viscous, "gave_way");
+    assert!(warning.contains("gave way"), "{warning}");
+    let (held, _) = end(&[], "static");
+    assert_ne!(held, "gave_way");
+}

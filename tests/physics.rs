@@ -1531,6 +1531,17 @@ fn impact_break_records_hold_the_bond_midpoint_in_the_launched_sample() {
 
 #[test]
 fn oblique_bounce_slides_by_the_coulomb_law() {
+    oblique_bounce(false);
+}
+
+#[test]
+fn oblique_bounce_slides_by_the_coulomb_law_with_static_friction() {
+    // The spring's force starts at the cap (mu F_n vanishes at first touch) and the contact
+    // point slides throughout, so static friction gives the same Coulomb impulse.
+    oblique_bounce(true);
+}
+
+fn oblique_bounce(static_friction: bool) {
     // One element hits the plate at 60 degrees from its normal, 1 m/s, with mu = 0.1 and
     // gamma_t = 0.05 kg/s. The viscous branch gamma_t |v_t| (at least 0.038 N) exceeds the
     // Coulomb cap mu F_n (at most 6.3e-3 N at this speed) all through the contact, so the
@@ -1542,6 +1553,7 @@ fn oblique_bounce_slides_by_the_coulomb_law() {
     let mut p = Params::default();
     p.interaction.friction = 0.1;
     p.interaction.gamma_t = 0.05;
+    p.plate.static_friction = static_friction;
     let (v, angle) = (1.0f64, 60f64.to_radians());
     let (v_t, v_n) = (v * angle.sin(), v * angle.cos());
     let dt = p.run.time_step_s;

@@ -53,6 +53,10 @@ pub struct CrushArgs {
     /// maximum displacement ends it).
     #[arg(long, default_value_t = DEFAULT_STOP_FORCE_FRACTION, allow_negative_numbers = true)]
     stop_force_fraction: f64,
+    /// The paper's viscous friction at the platens instead of static friction (a tangential
+    /// spring capped by Coulomb's law): the sample may then tilt or slide out whole.
+    #[arg(long)]
+    viscous_friction: bool,
     /// Write a crush.csv row every this many steps.
     #[arg(long, default_value_t = 100)]
     every: u64,
@@ -78,6 +82,7 @@ pub fn run(a: CrushArgs) -> anyhow::Result<()> {
         speed_m_s: a.speed_m_s,
         max_displacement_m: a.max_displacement_mm.map(|d| d * 1e-3),
         stop_force_fraction: a.stop_force_fraction,
+        static_friction: !a.viscous_friction,
     };
     settings.validate()?;
     let early = folder::claim_existing(&a.out, FolderCommand::Crush, a.overwrite)

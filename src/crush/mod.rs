@@ -10,6 +10,10 @@
 //! else the sample gave way whole (it tilted or slid out between the platens), and its peak
 //! force is no breakage force.
 //!
+//! The platens have static friction ([`crate::dem::laws::static_friction`]) unless the settings
+//! ask for the paper's viscous law, with which a sample standing on two point contacts tilts
+//! over whole.
+//!
 //! The loading is quasi-static when the time to the peak is many times the time an elastic
 //! wave takes to cross the sample, 2 R / sqrt(E_b / rho). With a failure at a strain eps_f of
 //! the diameter, that ratio is eps_f sqrt(E_b / rho) / V: at the default V = 0.2 m/s and Table
@@ -60,6 +64,9 @@ pub struct CrushSettings {
     /// The test ends once the force has fallen below this fraction of its peak, past the peak,
     /// in [0, 1) (0: never; the maximum displacement ends it).
     pub stop_force_fraction: f64,
+    /// Static friction at the platens (`plate.static_friction`, set for the test): without it
+    /// the paper's viscous friction lets the sample tilt or slide out whole.
+    pub static_friction: bool,
 }
 
 impl Default for CrushSettings {
@@ -68,6 +75,7 @@ impl Default for CrushSettings {
             speed_m_s: DEFAULT_SPEED_M_S,
             max_displacement_m: None,
             stop_force_fraction: DEFAULT_STOP_FORCE_FRACTION,
+            static_friction: true,
         }
     }
 }
@@ -236,13 +244,15 @@ impl Crush {
                  {top:e} m high; expected less (--max-displacement-mm)"
             )));
         }
-        let mut sim = Simulation::new(&s, params, seed)?;
+        let mut params = params.clone();
+        params.plate.static_friction = settings.static_friction;
+        let mut sim = Simulation::new(&s, &params, seed)?;
         // The platen strikes the sample at V; its contacts must stay within the Hertz law's
         // small overlaps at that speed, as an impact's do.
         sim.check_time_step(settings.speed_m_s)?;
         sim.press(top + START_GAP * r_min, -settings.speed_m_s)?;
         let mass = s.mass(params.elements.density_kg_m3);
-        let transit_time = wave_transit_time(&s, params);
+        let transit_time = wave_transit_time(&s, &params);
         Ok(Self {
             sim,
             mass,

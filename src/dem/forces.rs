@@ -11,6 +11,7 @@ use rayon::prelude::*;
 
 use crate::dem::laws::beam::beam_bond;
 use crate::dem::laws::hertz::{Body, hertz_contact};
+use crate::dem::laws::plate::Spring;
 use crate::dem::simulation::Simulation;
 use crate::specimen::BondLabel;
 
@@ -113,10 +114,20 @@ impl Simulation {
                 .filter_map(|k| pair(b.i[k], b.j[k])),
         );
         let boundary = self.boundary();
-        for surface in std::iter::once(boundary.lower()).chain(boundary.upper()) {
+        for (side, surface) in std::iter::once(boundary.lower())
+            .chain(boundary.upper())
+            .enumerate()
+        {
             out.extend((0..p.len()).filter_map(|a| {
+                // The static-friction spring as the last step left it, evaluated, not advanced.
+                let (factor, mut shear) = self.surface_spring(a, side);
+                let spring = factor.map(|factor| Spring {
+                    shear: &mut shear,
+                    factor,
+                    dt: 0.0,
+                });
                 surface
-                    .contact(&body(a), plate_coeff)
+                    .contact(&body(a), plate_coeff, spring)
                     .map(|r| ContactForce {
                         i: a as u32,
                         j: None,

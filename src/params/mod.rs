@@ -108,6 +108,10 @@ pub struct PlateParams {
     pub youngs_modulus_pa: f64,
     /// Poisson ratio of the plate (not in the paper; MODEL.md: 0.2), dimensionless.
     pub poisson_ratio: f64,
+    /// Static friction at the plate and the platens: a tangential spring of Mindlin's
+    /// stiffness capped at mu F_n ([`crate::dem::laws::static_friction`]) in place of the
+    /// paper's viscous branch. Not in the paper: false by default; `shatter crush` turns it on.
+    pub static_friction: bool,
 }
 
 impl Default for PlateParams {
@@ -115,6 +119,7 @@ impl Default for PlateParams {
         Self {
             youngs_modulus_pa: 1.0e12,
             poisson_ratio: 0.2,
+            static_friction: false,
         }
     }
 }

@@ -95,7 +95,7 @@ mod tests {
             ..at_wall
         };
         let a = sphere_wall_contact(&at_wall, wall, &C).unwrap();
-        let b = plate_contact(&on_plate, &C).unwrap();
+        let b = plate_contact(&on_plate, &C, None).unwrap();
         // R_w = 1 km: the conforming radius is r to 2.5e-7, the force to 1.3e-7.
         assert!((a.force_j - b.force_j).length() < 1e-6 * b.force_j.length());
         assert!((a.torque_j - b.torque_j).length() < 1e-6 * b.torque_j.length());

@@ -4,7 +4,7 @@
 use glam::DVec3;
 
 use crate::dem::laws::hertz::{Body, ContactCoefficients, ContactResponse};
-use crate::dem::laws::plate::{plate_contact, platen_contact};
+use crate::dem::laws::plate::{Spring, plate_contact, platen_contact};
 use crate::dem::laws::wall::{sphere_wall_contact, sphere_wall_overlap};
 
 /// The rigid boundary of a simulation; its material is `[plate]`'s.
@@ -57,13 +57,19 @@ impl Boundary {
 }
 
 impl Surface {
-    /// The surface's force and torque on a particle, if it touches.
+    /// The surface's force and torque on a particle, if it touches; a flat surface with a
+    /// static-friction `spring` advances it (the sphere's law has none).
     #[inline]
-    pub fn contact(self, p: &Body, c: &ContactCoefficients) -> Option<ContactResponse> {
+    pub fn contact(
+        self,
+        p: &Body,
+        c: &ContactCoefficients,
+        spring: Option<Spring<'_>>,
+    ) -> Option<ContactResponse> {
         match self {
-            Self::Plate => plate_contact(p, c),
+            Self::Plate => plate_contact(p, c, spring),
             Self::Sphere(wall) => sphere_wall_contact(p, wall, c),
-            Self::Platen(top, velocity) => platen_contact(p, top, velocity, c),
+            Self::Platen(top, velocity) => platen_contact(p, top, velocity, c, spring),
         }
     }
 

@@ -1,5 +1,6 @@
 //! What a crushing test asks of the engine beyond an impact: a second, moving platen
-//! ([`Boundary::Platens`]; the test itself is driven by [`crate::crush`]).
+//! ([`Boundary::Platens`]; the test itself is driven by [`crate::crush`]), and the state of
+//! the static friction its slow loading needs.
 
 use super::*;
 
@@ -25,6 +26,13 @@ impl Simulation {
             Boundary::Platens { top, .. } => Some(top),
             _ => None,
         }
+    }
+
+    /// Mindlin's 8 G* of the static friction at the plate and platens (`None` without it), and
+    /// particle `a`'s spring state at the lower (`side` 0) or upper (1) surface.
+    pub(crate) fn surface_spring(&self, a: usize, side: usize) -> (Option<f64>, DVec3) {
+        let state = self.surface_shear.get(a).map_or(DVec3::ZERO, |s| s[side]);
+        (self.shear_factor, state)
     }
 
     /// Puts the upper platen where it is at time `t` (from its start, so that its height

@@ -12,6 +12,7 @@
 use std::time::Instant;
 
 use glam::DVec3;
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 use crate::dem::kernels::bond_stage::{BondLayout, BondRows, BondStage, ChunkResult, Owned, Sums};
@@ -21,10 +22,12 @@ use crate::dem::kernels::integrator::{FirstHalf, half_kick};
 use crate::dem::kernels::lanes::Row;
 use crate::dem::laws::beam::{BeamStiffness, BreakMode, beam_bond};
 use crate::dem::laws::hertz::{Body, ContactCoefficients};
+use crate::dem::laws::plate::Spring;
 use crate::dem::laws::stability::{
     CriticalStep, bond_frequency, contact_frequency, contact_overlap, damped_critical_step,
     damping_rate,
 };
+use crate::dem::laws::static_friction::mindlin_factor;
 use crate::dem::laws::thresholds::{ThresholdLaw, draw_thresholds_by_class};
 use crate::dem::state::{Bonds, Particles};
 use crate::isa::Isa;
@@ -295,6 +298,11 @@ pub struct Simulation {
     /// The upper platen's height at the time it was set, m, and that time, s
     /// ([`Self::press`]).
     platen_start: (f64, f64),
+    /// Mindlin's 8 G* between the elements and the plate, with `plate.static_friction`.
+    shear_factor: Option<f64>,
+    /// Per particle, the static-friction spring's state at the lower and the upper surface
+    /// (empty without static friction).
+    surface_shear: Vec<[DVec3; 2]>,
 }
 
 impl Simulation {
@@ -407,6 +415,19 @@ impl Simulation {
             growth_reserve: 0.0,
             built_radius: Vec::new(),
             platen_start: (0.0, 0.0),
+            shear_factor: params.plate.static_friction.then(|| {
+                mindlin_factor(
+                    el.youngs_modulus_pa,
+                    el.poisson_ratio,
+                    params.plate.youngs_modulus_pa,
+                    params.plate.poisson_ratio,
+                )
+            }),
+            surface_shear: if params.plate.static_friction {
+                vec![[DVec3::ZERO; 2]; sample.len()]
+            } else {
+                Vec::new()
+            },
         };
         sim.check_time_step(0.0)?;
         sim.lay_out_bonds();

@@ -305,13 +305,24 @@ impl Simulation {
         let (contact_inc, contact_buf) = (&self.contacts.incidence, &self.contact_buffer);
         let plate = &self.plate_coeff;
         let (lower, upper) = (self.boundary.lower(), self.boundary.upper());
+        // Static friction advances its springs by a whole step (the forces at t = 0 only
+        // evaluate them).
+        let (factor, spring_dt) = (self.shear_factor, if kick { 2.0 * half_dt } else { 0.0 });
+        // The springs' chunks, or none without static friction (whose loop then never
+        // touches them).
+        let chunks = p.v.len().div_ceil(CHUNK);
+        let springs = match factor {
+            Some(_) => Either::Left(self.surface_shear.par_chunks_mut(CHUNK).map(Some)),
+            None => Either::Right((0..chunks).into_par_iter().map(|_| None)),
+        };
         let parts: Vec<ContactTotals> =
             p.v.par_chunks_mut(CHUNK)
                 .zip(p.w.par_chunks_mut(CHUNK))
                 .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
+                .zip(springs)
                 .enumerate()
                 .with_max_len(TASK_CHUNKS)
-                .map(|(c, ((v, w), (f, t)))| {
+                .map(|(c, (((v, w), (f, t)), mut shear))| {
                     let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
                     let (mut overlap, mut upper_force, mut upper_power): (f64, f64, f64) =
                         (0.0, 0.0, 0.0);
@@ -334,7 +345,20 @@ impl Simulation {
                             w: w[k],
                             r: radius[a],
                         };
-                        if let Some(r) = lower.contact(&body, plate) {
+                        let (lower_spring, upper_spring) = match shear.as_deref_mut() {
+                            Some(s) => {
+                                let [lower, upper] = &mut s[k];
+                                let factor = factor.unwrap_or_default();
+                                let spring = |shear| Spring {
+                                    shear,
+                                    factor,
+                                    dt: spring_dt,
+                                };
+                                (Some(spring(lower)), Some(spring(upper)))
+                            }
+                            None => (None, None),
+                        };
+                        if let Some(r) = lower.contact(&body, plate, lower_spring) {
                             fa += r.force_j;
                             ta += r.torque_j;
                             energy += r.energy;
@@ -344,7 +368,7 @@ impl Simulation {
                             overlap = overlap.max(lower.overlap(body.x, body.r) / body.r);
                         }
                         if let Some(up) = upper
-                            && let Some(r) = up.contact(&body, plate)
+                            && let Some(r) = up.contact(&body, plate, upper_spring)
                         {
                             fa += r.force_j;
                             ta += r.torque_j;
