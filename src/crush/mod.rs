@@ -30,7 +30,7 @@ use glam::{DQuat, DVec3};
 
 use crate::analysis::{Fragment, FragmentStats, find_fragments};
 use crate::dem::kernels::workers::with_workers_awake;
-use crate::dem::{BondEnergy, Simulation, Thermo};
+use crate::dem::{Simulation, Thermo};
 use crate::impact::{GUARD_EVERY, wave_transit_time};
 use crate::params::Params;
 use crate::specimen::Sample;
@@ -316,19 +316,7 @@ impl Crush {
                 let e_in = (e0 + l.platen_work).max(0.0) * (1.0 + max_error);
                 self.sim
                     .bound_speed((2.0 * e_in / m_min).sqrt() + 2.0 * speed);
-                let next = self.sim.steps + 1;
-                let (row, check) = (next.is_multiple_of(every), next.is_multiple_of(GUARD_EVERY));
-                self.sim.step(if row || check {
-                    BondEnergy::Sum
-                } else {
-                    BondEnergy::Skip
-                });
-                if let Some(what) = self.sim.fault() {
-                    return Err(self.sim.diverged(format!(
-                        "{what}; the integration is unstable: lower run.time_step_s, or the \
-                         contact damping interaction.gamma_n and gamma_t"
-                    )));
-                }
+                let (row, check) = self.sim.guarded_step(every, GUARD_EVERY)?;
                 if row || check {
                     let th = self.checked(e0)?;
                     if row {

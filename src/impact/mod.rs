@@ -11,7 +11,7 @@ use glam::{DQuat, DVec3};
 
 use crate::analysis::{Fragment, FragmentStats, find_fragments};
 use crate::dem::kernels::workers::with_workers_awake;
-use crate::dem::{BondEnergy, Simulation, Thermo};
+use crate::dem::{Simulation, Thermo};
 use crate::params::Params;
 use crate::specimen::Sample;
 use crate::{Error, Result};
@@ -241,23 +241,7 @@ impl Impact {
                 if self.sim.time >= max_time - 0.5 * dt {
                     break EndReason::MaxTime;
                 }
-                let next = self.sim.steps + 1;
-                let (row, check) = (
-                    next.is_multiple_of(thermo_every),
-                    next.is_multiple_of(GUARD_EVERY),
-                );
-                // A thermo row or check takes the bond energy from the step's bond stage.
-                self.sim.step(if row || check {
-                    BondEnergy::Sum
-                } else {
-                    BondEnergy::Skip
-                });
-                if let Some(what) = self.sim.fault() {
-                    return Err(self.sim.diverged(format!(
-                        "{what}; the integration is unstable: lower run.time_step_s, or the \
-                         contact damping interaction.gamma_n and gamma_t"
-                    )));
-                }
+                let (row, check) = self.sim.guarded_step(thermo_every, GUARD_EVERY)?;
                 if row || check {
                     let th = self.thermo_checked(initial.total)?;
                     if row {

@@ -121,6 +121,26 @@ impl Simulation {
         self.speed_bound = speed;
     }
 
+    /// One step of a run that observes its state every `every` steps and checks it every
+    /// `guard` steps: the step sums the bond energy when either is due, and a fault it finds
+    /// is the run's divergence. Returns (observe, check) for the step taken.
+    pub fn guarded_step(&mut self, every: u64, guard: u64) -> Result<(bool, bool)> {
+        let next = self.steps + 1;
+        let (row, check) = (next.is_multiple_of(every), next.is_multiple_of(guard));
+        self.step(if row || check {
+            BondEnergy::Sum
+        } else {
+            BondEnergy::Skip
+        });
+        if let Some(what) = self.fault() {
+            return Err(self.diverged(format!(
+                "{what}; the integration is unstable: lower run.time_step_s, or the contact \
+                 damping interaction.gamma_n and gamma_t"
+            )));
+        }
+        Ok((row, check))
+    }
+
     /// The error of a run that has diverged at this step, for the reason `what`.
     pub fn diverged(&self, what: String) -> Error {
         Error::Diverged {
