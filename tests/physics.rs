@@ -49,6 +49,14 @@ fn bonded_pair(chord: DVec3, l0: f64) -> Sample {
     s
 }
 
+/// MODEL.md's Euler-Bernoulli beam with G_b = E_b, which the closed forms of the element
+/// below describe.
+fn euler_bernoulli(mut p: Params) -> Params {
+    p.beams.beam_theory = shatter::params::BeamTheory::EulerBernoulli;
+    p.beams.shear_modulus_pa = p.beams.youngs_modulus_pa;
+    p
+}
+
 fn undamped(mut p: Params) -> Params {
     p.interaction.gamma_n = 0.0;
     p.interaction.gamma_t = 0.0;
@@ -416,11 +424,12 @@ fn bonded_pair_axial_frequency() {
 // 3. Bending and twist against the Euler-Bernoulli element
 // ---------------------------------------------------------------------------------------------
 
-/// A bonded pair along x at its rest length; `deform` changes positions or orientations, then
-/// one step from rest (v = w = 0, no forces at t = 0, so the drift moves nothing) evaluates the
-/// forces and torques of the deformed state into `particles.f` / `.t`.
+/// A bonded pair along x at its rest length, of Euler-Bernoulli beams; `deform` changes
+/// positions or orientations, then one step from rest (v = w = 0, no forces at t = 0, so the
+/// drift moves nothing) evaluates the forces and torques of the deformed state into
+/// `particles.f` / `.t`.
 fn static_response(deform: impl FnOnce(&mut Simulation)) -> (DVec3, DVec3, DVec3, DVec3) {
-    let mut params = undamped(Params::default());
+    let mut params = undamped(euler_bernoulli(Params::default()));
     params.interaction.bonded_contacts = false;
     let mut sim = Simulation::new(&bonded_pair(DVec3::new(D, 0.0, 0.0), D), &params, 1).unwrap();
     let p = &sim.particles;
@@ -450,7 +459,7 @@ fn beam_constants(p: &Params) -> (f64, f64) {
 
 #[test]
 fn bending_matches_euler_bernoulli_element() {
-    let (ei, gj) = beam_constants(&Params::default());
+    let (ei, gj) = beam_constants(&euler_bernoulli(Params::default()));
     let l = D;
     // Corrections to the linear element are O(delta/L) ~ 1e-6 (geometric) and round-off is
     // ~1e-16 * FREE_Z / delta ~ 1e-8; 1e-4 relative (the brief asks for 1%) is a safe bound
@@ -605,7 +614,7 @@ fn pair_modes(p: &Params, l: f64) -> [(&'static str, f64); 4] {
 
 #[test]
 fn bonded_pair_critical_step_bounds_its_fastest_mode() {
-    let mut params = undamped(Params::default());
+    let mut params = undamped(euler_bernoulli(Params::default()));
     params.interaction.bonded_contacts = false;
     let l = D;
     let modes = pair_modes(&params, l);
@@ -1687,15 +1696,16 @@ fn bonded_ball_between_platens_is_as_stiff_as_its_tip_contacts() {
     // bottom and touches the upper platen with one at its top. Its compliance is that of those
     // two element-platen Hertz contacts, F = k xi^(3/2) each, in series with the ball's own
     // deformation. The ball's body can only add compliance, so F(d) <= k (d/2)^(3/2), the rigid
-    // ball. If the body flattened like an elastic sphere of the lattice's moduli (E = 12.0 GPa,
-    // nu = 0.05, `shatter lattice`: F = (4/3) E* sqrt(R_b) xi_b^(3/2)), the ball would be
+    // ball. If the body flattened like an elastic sphere of the lattice's moduli (MODEL.md's
+    // beam: E = 12.0 GPa, nu = 0.05, `shatter lattice --params campaigns/euler-bernoulli.toml`:
+    // F = (4/3) E* sqrt(R_b) xi_b^(3/2)), the ball would be
     // softer than the series of the two, d/2 = (F / k)^(2/3) + (F / k_b)^(2/3). The body's
     // share of d is measured between these: the ball is as stiff as its tip contacts, within
     // the continuum's compliance, and continuum Hertz alone (the ball as an elastic sphere
     // touching the platens over many elements) is over ten times too stiff at this
     // resolution. The mean of the two platen forces cancels the ball's rigid oscillation
     // between the contacts to first order.
-    let p = unbreakable(Params::default());
+    let p = unbreakable(euler_bernoulli(Params::default()));
     let ball = ball_on_plate(2e-3);
     assert_eq!(ball.len(), 389);
     let (rows, _, _) = press(&ball, &p, 0.1, 0.1e-3, 1000);

@@ -53,7 +53,9 @@ impl Default for ElementParams {
 pub struct BeamParams {
     /// Young's modulus E^b of the beams, Pa. Table I: 6.0 GPa.
     pub youngs_modulus_pa: f64,
-    /// Shear modulus G^b of the beams, Pa. Not in the paper; the 2008 paper used G^b = E^b.
+    /// Shear modulus G^b of the beams, Pa. Not in the paper (the 2008 paper lists G^b = E^b);
+    /// default 2.5 GPa = E^b / (2 (1 + nu)), an isotropic beam material with the elements'
+    /// nu = 0.2 (docs/model-notes.md, "The critical energy").
     pub shear_modulus_pa: f64,
     /// Cross-section diameter d_b, m. Table I: 0.5 mm.
     pub diameter_m: f64,
@@ -66,8 +68,8 @@ pub struct BeamParams {
     /// When true only tension (eps > 0) enters the breaking rule; the paper squares eps, so
     /// compression counts too (false, the default).
     pub tension_only: bool,
-    /// The beam theory of the transverse stiffness: "euler-bernoulli" (the default) or
-    /// "timoshenko".
+    /// The beam theory of the transverse stiffness: "timoshenko" (the default: a beam with
+    /// d_b = L0 is shear-deformable) or "euler-bernoulli" (MODEL.md's).
     pub beam_theory: BeamTheory,
     /// Shear coefficient kappa of a Timoshenko beam's circular section, dimensionless. Default
     /// 0.9 (Cowper's 6 (1 + nu) / (7 + 6 nu) is 0.857-0.9 for nu = 0-0.5).
@@ -85,13 +87,13 @@ impl Default for BeamParams {
     fn default() -> Self {
         Self {
             youngs_modulus_pa: 6.0e9,
-            shear_modulus_pa: 6.0e9,
+            shear_modulus_pa: 2.5e9,
             diameter_m: 0.5e-3,
             strain_threshold: 0.02,
             bending_threshold_deg: 3.5,
             weibull_shape: 10.0,
             tension_only: false,
-            beam_theory: BeamTheory::EulerBernoulli,
+            beam_theory: BeamTheory::Timoshenko,
             shear_coefficient: 0.9,
             breaking_angle: BreakingAngle::Chord,
             threshold_draws: ThresholdDraws::Independent,

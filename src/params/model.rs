@@ -1,6 +1,6 @@
 //! The model choices that the paper leaves open, each a `[beams]` key (docs/model-notes.md,
-//! "Open question: the critical energy"). The defaults are the paper's model as its 2008 source
-//! defines it.
+//! "The critical energy"). The defaults are the paper's model as its 2008 source defines it,
+//! but for the beam theory: shear-deformable beams, as bonds as thick as they are long are.
 
 use serde::{Deserialize, Serialize};
 
@@ -8,11 +8,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum BeamTheory {
-    /// Slender beams, no shear deformation: the paper's model, and the default.
-    #[default]
+    /// Slender beams, no shear deformation: MODEL.md's model.
     EulerBernoulli,
     /// Shear-deformable beams (`beams.shear_coefficient`, `beams.shear_modulus_pa`), for bonds
-    /// about as thick as they are long.
+    /// about as thick as they are long: the default.
+    #[default]
     Timoshenko,
 }
 

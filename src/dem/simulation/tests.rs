@@ -89,7 +89,7 @@ pub(crate) fn params_of(materials: &[Material; 4], tension_only: bool) -> Params
     };
     assert_eq!(materials[0].label, BondLabel::Crystalline);
     let mut text = format!(
-        "[beams]\ntension_only = {tension_only}\n{}",
+        "[beams]\nbeam_theory = \"euler-bernoulli\"\ntension_only = {tension_only}\n{}",
         keys(&materials[0])
     );
     for m in &materials[1..] {
