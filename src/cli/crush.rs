@@ -13,14 +13,11 @@ use shatter::crush::{
 };
 use shatter::output::folder::{self, FolderCommand};
 use shatter::output::report::force_displacement_figure;
-use shatter::output::{
-    CrushWriter, VtkSeries, write_breaks, write_fragments, write_params, write_summary,
-};
+use shatter::output::{CrushWriter, VtkSeries, write_params, write_summary};
 use shatter::sample::orientation::parse_orientation;
 
-use super::sample::{
-    CrystallineArgs, Kind, VtkArgs, load_params, observation_steps, obtain_sample,
-};
+use super::runs::{Kind, observation_steps, obtain_sample, write_run_end};
+use super::sample::{CrystallineArgs, VtkArgs, load_params};
 
 #[derive(Args)]
 pub struct CrushArgs {
@@ -144,11 +141,7 @@ pub fn run(a: CrushArgs) -> anyhow::Result<()> {
     if row_time != Some(sim.time) {
         rows.write(&outcome.last)?;
     }
-    if vtk.last_time() != Some(sim.time) {
-        vtk.write(sim)?;
-    }
-    write_fragments(&a.out, &outcome.fragments)?;
-    write_breaks(&a.out, &sim.breaks)?;
+    write_run_end(&a.out, sim, &mut vtk, &outcome.fragments)?;
     force_displacement_figure(&a.out)?;
     let summary = crush.summary(&outcome, source, a.orientation.clone(), wall);
     write_summary(&a.out, &summary)?;

@@ -10,14 +10,11 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use shatter::impact::{Impact, ImpactSpeed};
 use shatter::output::folder::{self, FolderCommand};
-use shatter::output::{
-    ThermoWriter, VtkSeries, write_breaks, write_fragments, write_params, write_summary,
-};
+use shatter::output::{ThermoWriter, VtkSeries, write_params, write_summary};
 use shatter::sample::orientation::parse_orientation;
 
-use super::sample::{
-    CrystallineArgs, Kind, VtkArgs, load_params, observation_steps, obtain_sample,
-};
+use super::runs::{Kind, observation_steps, obtain_sample, write_run_end};
+use super::sample::{CrystallineArgs, VtkArgs, load_params};
 
 #[derive(Args)]
 pub struct ImpactArgs {
@@ -147,11 +144,7 @@ pub fn run(a: ImpactArgs) -> anyhow::Result<()> {
     if thermo_time != Some(sim.time) {
         thermo.write(&outcome.final_thermo)?;
     }
-    if vtk.last_time() != Some(sim.time) {
-        vtk.write(sim)?;
-    }
-    write_fragments(&a.out, &outcome.fragments)?;
-    write_breaks(&a.out, &impact.sim.breaks)?;
+    write_run_end(&a.out, sim, &mut vtk, &outcome.fragments)?;
     let summary = impact.summary(&outcome, source, a.orientation.clone(), wall);
     write_summary(&a.out, &summary)?;
     say!(

@@ -14,6 +14,7 @@ mod crush;
 mod impact;
 mod lattice;
 mod render;
+mod runs;
 mod sample;
 
 use std::process::ExitCode;
