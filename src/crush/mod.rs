@@ -6,9 +6,9 @@
 //! starts a small gap above its highest surface and moves down at a constant speed V; the
 //! plate stays fixed. The upper platen's displacement is its travel since it first touched the
 //! sample. The run ends at the maximum displacement, or once the force on the upper platen has
-//! fallen below a fraction of its peak past the peak: a breakage if bonds broke since the peak,
-//! else the sample gave way whole (it tilted or slid out between the platens), and its peak
-//! force is no breakage force.
+//! fallen below a fraction of its peak past the peak: a breakage if bonds broke since a wave's
+//! transit time before the peak, else the sample gave way whole (it tilted or slid out between
+//! the platens), and its peak force is no breakage force.
 //!
 //! The platens have static friction ([`crate::dem::laws::static_friction`]) unless the settings
 //! ask for the paper's viscous law, with which a sample standing on two point contacts tilts
@@ -25,6 +25,8 @@
 //! speed, M V^2 / 2, if that is larger: the first steps of a contact put in too little for a
 //! ratio to mean anything (the trapezoid rule books a few tenths of the first step's F dz
 //! amiss, which is rounding, not instability).
+
+use std::collections::VecDeque;
 
 use glam::{DQuat, DVec3};
 
@@ -111,9 +113,10 @@ impl CrushSettings {
 /// Why a crushing test ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CrushEnd {
-    /// The force fell below the stop fraction of its peak, with bonds broken since the peak.
+    /// The force fell below the stop fraction of its peak, with bonds broken since a wave's
+    /// transit time before the peak.
     ForceDrop,
-    /// The force fell below the stop fraction of its peak with no bond broken since: the
+    /// The force fell below the stop fraction of its peak with no bond broken since then: the
     /// sample gave way whole.
     GaveWay,
     /// The upper platen travelled the maximum displacement.
@@ -155,8 +158,6 @@ pub struct Peak {
     pub work: f64,
     /// Its time, s.
     pub time: f64,
-    /// Bonds broken by then.
-    pub broken_bonds: usize,
 }
 
 /// A prepared crushing test: the sample between the platens, at rest.
@@ -279,15 +280,22 @@ impl Crush {
         let e0 = initial.total;
         let mut contact_height: Option<f64> = None;
         let mut peak = Peak::default();
+        if self.sim.platen_height().is_none() {
+            return Err(Error::InvalidInput(
+                "a crushing test's simulation has no upper platen (Simulation::press)".into(),
+            ));
+        }
         let mut last = self.row(initial, contact_height);
         observe(&self.sim, &last)?;
+        // The bonds broken by each step, over the last two transit times: a drop is a breakage
+        // if bonds broke since a transit time before the peak, the time a wave needs to carry
+        // a break inside the sample to the platen.
+        let mut history: VecDeque<(f64, usize)> = VecDeque::new();
+        let mut broken_before_peak = 0;
         let end = with_workers_awake(|| -> Result<CrushEnd> {
             loop {
                 let l = &self.sim.ledger;
-                let top = self
-                    .sim
-                    .platen_height()
-                    .expect("a crushing test has its platen");
+                let top = self.sim.platen_height().unwrap_or(0.0);
                 if contact_height.is_none() && l.platen_force > 0.0 {
                     contact_height = Some(top);
                 }
@@ -298,14 +306,20 @@ impl Crush {
                         displacement: travel,
                         work: l.platen_work,
                         time: self.sim.time,
-                        broken_bonds: self.sim.broken_bonds(),
                     };
+                    let since = self.sim.time - self.transit_time;
+                    broken_before_peak = history
+                        .iter()
+                        .rev()
+                        .find(|(t, _)| *t <= since)
+                        .or(history.front())
+                        .map_or(0, |&(_, n)| n);
                 }
                 if travel >= self.max_displacement {
                     return Ok(CrushEnd::MaxDisplacement);
                 }
                 if stop > 0.0 && travel > peak.displacement && l.platen_force < stop * peak.force {
-                    return Ok(if self.sim.broken_bonds() > peak.broken_bonds {
+                    return Ok(if self.sim.broken_bonds() > broken_before_peak {
                         CrushEnd::ForceDrop
                     } else {
                         CrushEnd::GaveWay
@@ -317,6 +331,11 @@ impl Crush {
                 self.sim
                     .bound_speed((2.0 * e_in / m_min).sqrt() + 2.0 * speed);
                 let (row, check) = self.sim.guarded_step(every, GUARD_EVERY)?;
+                history.push_back((self.sim.time, self.sim.broken_bonds()));
+                let horizon = self.sim.time - 2.0 * self.transit_time;
+                while history.get(1).is_some_and(|&(t, _)| t < horizon) {
+                    history.pop_front();
+                }
                 if row || check {
                     let th = self.checked(e0)?;
                     if row {

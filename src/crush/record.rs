@@ -68,7 +68,8 @@ pub struct CrushSummary {
     /// Wall-clock time per stage of the step pipeline, s, and Verlet-list rebuilds.
     pub stage_wall_s: StageTimes,
     /// `force_drop` (the force fell after bonds broke), `gave_way` (it fell with no bond
-    /// broken since the peak: the peak is no breakage force) or `max_displacement`.
+    /// broken since a wave's transit time before the peak: the peak is no breakage force) or
+    /// `max_displacement`.
     pub end_reason: String,
     /// |E_total(end) - E_total(0)| / (E_total(0) + W): how well the energy balance closed
     /// (over M V^2 / 2 where that is larger).

@@ -113,7 +113,13 @@ pub struct PlateParams {
     /// Static friction at the plate and the platens: a tangential spring of Mindlin's
     /// stiffness capped at mu F_n ([`crate::dem::laws::static_friction`]) in place of the
     /// paper's viscous branch. Not in the paper: false by default; `shatter crush` turns it on.
+    /// Written only when on, so that campaigns without it keep their fingerprints.
+    #[serde(skip_serializing_if = "is_false")]
     pub static_friction: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl Default for PlateParams {
