@@ -142,7 +142,8 @@ pub fn run(a: CrushArgs) -> anyhow::Result<()> {
         rows.write(&outcome.last)?;
     }
     write_run_end(&a.out, sim, &mut vtk, &outcome.fragments)?;
-    force_displacement_figure(&a.out)?;
+    let peak = &outcome.peak;
+    force_displacement_figure(&a.out, (peak.displacement, peak.force))?;
     let summary = crush.summary(&outcome, source, a.orientation.clone(), wall);
     write_summary(&a.out, &summary)?;
     if outcome.end == CrushEnd::GaveWay {

@@ -37,7 +37,10 @@ pub(super) fn write(dir: &Path, s: &Summary<'_>, out: &Path, page: &mut Page) ->
                  elastic wave's transit; the circle marks the peak, the breakage force.",
                 int(t.rows() as u64)
             );
-            let drawn = figures::force_displacement(&t, &png);
+            let peak = s
+                .float("displacement_at_peak_m")
+                .zip(s.float("peak_force_n"));
+            let drawn = figures::force_displacement(&t, peak, &png);
             figure_or_note(page, drawn, &png, &caption)?;
             let png = out.join(figures::ENERGY_BUDGET);
             let caption = format!(

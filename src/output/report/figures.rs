@@ -381,8 +381,9 @@ pub fn force_and_breaks(t: &Columns, n_bonds: Option<u64>, path: &Path) -> Resul
 }
 
 /// A crushing test: the forces on both platens (top) and the broken bonds (bottom) against the
-/// upper platen's travel, the peak force marked.
-pub fn force_displacement(t: &Columns, path: &Path) -> Result<()> {
+/// upper platen's travel, the peak force marked: `peak` (travel m, force N) as the test took it
+/// at every step, or else the largest force of the rows.
+pub fn force_displacement(t: &Columns, peak: Option<(f64, f64)>, path: &Path) -> Result<()> {
     let size = (SIZE.0, 680);
     png(path, size, |root| {
         let travel: Vec<f64> = t
@@ -418,11 +419,13 @@ pub fn force_displacement(t: &Columns, path: &Path) -> Result<()> {
                 ))
                 .map_err(|e| e.to_string())?;
         }
-        let peak = travel
-            .iter()
-            .zip(top_force)
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map(|(d, f)| (*d, *f));
+        let peak = peak.map(|(d, f)| (d * 1e3, f)).or_else(|| {
+            travel
+                .iter()
+                .zip(top_force)
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .map(|(d, f)| (*d, *f))
+        });
         if let Some((d, f)) = peak.filter(|p| p.1 > 0.0) {
             chart
                 .draw_series([Circle::new((d, f), 5, BLACK.stroke_width(2))])

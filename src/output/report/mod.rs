@@ -61,11 +61,11 @@ pub fn folder_kind(dir: &Path) -> Result<FolderKind> {
 }
 
 /// Draws a crushing test's force-displacement curve from `dir/crush.csv` into
-/// `dir/force_displacement.png` and returns its path.
-pub fn force_displacement_figure(dir: &Path) -> Result<PathBuf> {
+/// `dir/force_displacement.png`, the peak (travel m, force N) marked, and returns its path.
+pub fn force_displacement_figure(dir: &Path, peak: (f64, f64)) -> Result<PathBuf> {
     let columns = figures::Columns::read(&dir.join("crush.csv"))?;
     let png = dir.join(figures::FORCE_DISPLACEMENT);
-    figures::force_displacement(&columns, &png)?;
+    figures::force_displacement(&columns, Some(peak), &png)?;
     Ok(png)
 }
 
