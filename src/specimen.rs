@@ -131,6 +131,16 @@ impl Sample {
         self.position.iter().copied().sum::<DVec3>() / self.len() as f64
     }
 
+    /// The lowest and the highest z of the particles' surfaces, m.
+    pub fn surface_z_range(&self) -> (f64, f64) {
+        self.position
+            .iter()
+            .zip(&self.radius)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (p, r)| {
+                (lo.min(p.z - r), hi.max(p.z + r))
+            })
+    }
+
     /// Total mass (kg) for a uniform density (kg/m^3).
     pub fn mass(&self, density: f64) -> f64 {
         self.radius.iter().map(|r| sphere_mass(*r, density)).sum()

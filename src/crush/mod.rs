@@ -26,8 +26,6 @@
 //! ratio to mean anything (the trapezoid rule books a few tenths of the first step's F dz
 //! amiss, which is rounding, not instability).
 
-use std::collections::VecDeque;
-
 use glam::{DQuat, DVec3};
 
 use crate::analysis::{Fragment, FragmentStats, find_fragments};
@@ -184,8 +182,6 @@ pub struct CrushOutcome {
     pub end: CrushEnd,
     /// The peak force.
     pub peak: Peak,
-    /// The upper platen's height when it first touched the sample, m (`None` if it never did).
-    pub contact_height: Option<f64>,
     /// Fragments, largest first.
     pub fragments: Vec<Fragment>,
     /// Their statistics.
@@ -213,28 +209,16 @@ impl Crush {
         let mut s = sample.clone();
         s.rotate_about_centroid(orientation);
         let c = s.centroid();
-        let lowest = |s: &Sample| {
-            s.position
-                .iter()
-                .zip(&s.radius)
-                .map(|(p, r)| p.z - r)
-                .fold(f64::INFINITY, f64::min)
-        };
-        let shift = DVec3::new(-c.x, -c.y, -lowest(&s));
+        let shift = DVec3::new(-c.x, -c.y, -s.surface_z_range().0);
         for p in &mut s.position {
             *p += shift;
         }
         // The shift's rounding may leave the lowest surface a hair below the plate.
-        let below = lowest(&s).min(0.0);
+        let below = s.surface_z_range().0.min(0.0);
         for p in &mut s.position {
             p.z -= below;
         }
-        let top = s
-            .position
-            .iter()
-            .zip(&s.radius)
-            .map(|(p, r)| p.z + r)
-            .fold(f64::NEG_INFINITY, f64::max);
+        let top = s.surface_z_range().1;
         let r_min = s.radius.iter().copied().fold(f64::INFINITY, f64::min);
         let max_displacement = settings
             .max_displacement_m
@@ -287,11 +271,6 @@ impl Crush {
         }
         let mut last = self.row(initial, contact_height);
         observe(&self.sim, &last)?;
-        // The bonds broken by each step, over the last two transit times: a drop is a breakage
-        // if bonds broke since a transit time before the peak, the time a wave needs to carry
-        // a break inside the sample to the platen.
-        let mut history: VecDeque<(f64, usize)> = VecDeque::new();
-        let mut broken_before_peak = 0;
         let end = with_workers_awake(|| -> Result<CrushEnd> {
             loop {
                 let l = &self.sim.ledger;
@@ -307,19 +286,15 @@ impl Crush {
                         work: l.platen_work,
                         time: self.sim.time,
                     };
-                    let since = self.sim.time - self.transit_time;
-                    broken_before_peak = history
-                        .iter()
-                        .rev()
-                        .find(|(t, _)| *t <= since)
-                        .or(history.front())
-                        .map_or(0, |&(_, n)| n);
                 }
                 if travel >= self.max_displacement {
                     return Ok(CrushEnd::MaxDisplacement);
                 }
                 if stop > 0.0 && travel > peak.displacement && l.platen_force < stop * peak.force {
-                    return Ok(if self.sim.broken_bonds() > broken_before_peak {
+                    // A breakage if a bond broke since a transit time before the peak, the time a
+                    // wave needs to carry a break inside the sample to the platen.
+                    let since = peak.time - self.transit_time;
+                    return Ok(if self.sim.last_break().is_some_and(|t| t > since) {
                         CrushEnd::ForceDrop
                     } else {
                         CrushEnd::GaveWay
@@ -331,11 +306,6 @@ impl Crush {
                 self.sim
                     .bound_speed((2.0 * e_in / m_min).sqrt() + 2.0 * speed);
                 let (row, check) = self.sim.guarded_step(every, GUARD_EVERY)?;
-                history.push_back((self.sim.time, self.sim.broken_bonds()));
-                let horizon = self.sim.time - 2.0 * self.transit_time;
-                while history.get(1).is_some_and(|&(t, _)| t < horizon) {
-                    history.pop_front();
-                }
                 if row || check {
                     let th = self.checked(e0)?;
                     if row {
@@ -355,7 +325,6 @@ impl Crush {
         Ok(CrushOutcome {
             end,
             peak,
-            contact_height,
             fragments,
             stats,
             last,

@@ -101,12 +101,7 @@ impl Impact {
         let mut s = sample.clone();
         s.rotate_about_centroid(orientation);
         let c = s.centroid();
-        let bottom = s
-            .position
-            .iter()
-            .zip(&s.radius)
-            .map(|(p, r)| p.z - r)
-            .fold(f64::INFINITY, f64::min);
+        let (bottom, _) = s.surface_z_range();
         let r_min = s.radius.iter().copied().fold(f64::INFINITY, f64::min);
         let shift = DVec3::new(-c.x, -c.y, START_GAP * r_min - bottom);
         for p in &mut s.position {

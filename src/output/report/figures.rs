@@ -188,8 +188,9 @@ where
 
 type TimeChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
-/// A chart against time on `area`: `x` (μs) and `y` ranges, axis descriptions (an empty `x`
-/// one leaves the time axis unlabelled), the y tick labels; caption and axes drawn.
+/// A chart against time (μs), or the platen's travel, on `area`: `x` and `y` ranges, axis
+/// descriptions (an empty `x` one leaves that axis unlabelled), the y tick labels; caption and
+/// axes drawn.
 fn time_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
@@ -401,16 +402,9 @@ pub fn force_displacement(t: &Columns, peak: Option<(f64, f64)>, path: &Path) ->
         let orange = RGBColor(230, 140, 20);
         let red = RGBColor(210, 40, 40);
         let y = from_zero(top_force.iter().chain(bottom_force).copied());
-        let mut chart = ChartBuilder::on(&upper)
-            .caption("Force-displacement", (FONT, CAPTION_PX))
-            .margin(12)
-            .margin_right(40)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
-            .build_cartesian_2d(x.clone(), y.clone())
-            .map_err(|e| e.to_string())?;
         let axes = ("Platen travel (mm)", "Platen force (N)");
-        mesh(&mut chart, axes.0, axes.1, &ticks(&x), &ticks(&y))?;
+        let caption = "Force-displacement";
+        let mut chart = time_chart(&upper, caption, (x.clone(), y.clone()), axes, &ticks(&y))?;
         for (force, color) in [(bottom_force, orange), (top_force, blue)] {
             chart
                 .draw_series(LineSeries::new(
@@ -444,15 +438,8 @@ pub fn force_displacement(t: &Columns, peak: Option<(f64, f64)>, path: &Path) ->
         // At least ten bonds of range, so that whole-number ticks stay distinct.
         let y = from_zero(broken.iter().copied().chain([10.0]));
         let whole = |v: &f64| format!("{v:.0}");
-        let mut chart = ChartBuilder::on(&lower)
-            .caption("Broken bonds", (FONT, CAPTION_PX))
-            .margin(12)
-            .margin_right(40)
-            .x_label_area_size(50)
-            .y_label_area_size(90)
-            .build_cartesian_2d(x.clone(), y.clone())
-            .map_err(|e| e.to_string())?;
-        mesh(&mut chart, axes.0, "Broken bonds", &ticks(&x), &whole)?;
+        let axes = (axes.0, "Broken bonds");
+        let mut chart = time_chart(&lower, "Broken bonds", (x.clone(), y), axes, &whole)?;
         chart
             .draw_series(LineSeries::new(
                 travel.iter().copied().zip(broken.iter().copied()),
