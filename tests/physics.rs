@@ -1620,12 +1620,7 @@ fn press(
     travel: f64,
     every: u64,
 ) -> (Vec<[f64; 4]>, f64, f64) {
-    let top = sample
-        .position
-        .iter()
-        .zip(&sample.radius)
-        .map(|(p, r)| p.z + r)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let top = sample.surface_z_range().1;
     let mut sim = Simulation::new(sample, params, 1).unwrap();
     sim.press(top, -speed).unwrap();
     let dt = params.run.time_step_s;
@@ -1678,12 +1673,7 @@ fn element_between_platens_follows_hertz() {
 /// An hcp ball of `radius` resting on the plate: its lowest surface at z = 0.
 fn ball_on_plate(radius: f64) -> Sample {
     let mut s = hcp_ball(radius, DVec3::ZERO);
-    let lowest = s
-        .position
-        .iter()
-        .zip(&s.radius)
-        .map(|(p, r)| p.z - r)
-        .fold(f64::INFINITY, f64::min);
+    let lowest = s.surface_z_range().0;
     for p in &mut s.position {
         p.z -= lowest;
     }
