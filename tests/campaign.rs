@@ -388,6 +388,142 @@ fn bad_campaign_files_fail_before_any_run() {
         &format!("{sample}radius_mm = 1.5\nenergies_j = [0.1]\nparams = \"missing.toml\"\n"),
         "missing.toml",
     );
+    for (extra, needle) in [
+        (
+            "energies_j = [0.1]\n",
+            "a crushing test has no collision energy",
+        ),
+        (
+            "angle_deg = 30\n",
+            "`angle_deg` is given with test = \"crush\"",
+        ),
+        (
+            "max_time_us = 30\n",
+            "`max_time_us` is given with test = \"crush\"",
+        ),
+        ("speed_m_s = 0\n", "platen speed 0 m/s is invalid"),
+        (
+            "stop_force_fraction = 1\n",
+            "stop force fraction 1 is invalid",
+        ),
+        // The 1.5 mm sphere is 3 mm high between the platens.
+        ("max_displacement_mm = 5\n", "maximum displacement"),
+    ] {
+        bad_campaign(
+            &format!("{sample}radius_mm = 1.5\ntest = \"crush\"\n{extra}"),
+            needle,
+        );
+    }
+    bad_campaign(
+        &format!("{sample}radius_mm = 1.5\nenergies_j = [0.1]\nspeed_m_s = 0.2\n"),
+        "`speed_m_s` applies to crushing tests only",
+    );
+}
+
+#[test]
+fn a_crushing_campaign_gives_the_breakage_forces_and_their_weibull_fit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let spec = write_spec(
+        tmp.path(),
+        "c.toml",
+        "seed = 5\nrealizations = 4\n[[samples]]\nname = \"granule\"\nkind = \"crystalline\"\n\
+         radius_mm = 1.5\ntest = \"crush\"\nspeed_m_s = 0.5\n",
+    );
+    let out = tmp.path().join("out");
+    let printed = campaign(&spec, &out, &["--threads", "2"]);
+    assert!(
+        printed.contains("granule (crystalline): 4 runs"),
+        "{printed}"
+    );
+    let c = db(&out);
+    let runs = rows(
+        &c,
+        "SELECT test, energy_j, velocity_m_s, angle_deg, speed_m_s, peak_force_n, end_reason, \
+         seed, steps, broken_bonds, displacement_at_peak_m, work_to_peak_j FROM runs \
+         ORDER BY realization",
+    );
+    assert_eq!(runs.len(), 4);
+    for r in &runs {
+        assert_eq!(&r[..5], ["crush", "0.0", "NULL", "NULL", "0.5"], "{r:?}");
+        assert!(r[5].parse::<f64>().unwrap() > 0.0, "{r:?}");
+    }
+    // Each stored test repeats alone with `shatter crush`, to the bit.
+    let r = &runs[2];
+    let sample = out.join("samples").join("granule");
+    let again = tmp.path().join("again");
+    ok(&[
+        "crush",
+        "--sample",
+        s(&sample),
+        "--params",
+        s(&sample.join("params.toml")),
+        "--seed",
+        &r[7],
+        "--speed-m-s",
+        "0.5",
+        "-o",
+        s(&again),
+    ]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(again.join("summary.json")).unwrap())
+            .unwrap();
+    let num = |k: &str| format!("{:?}", summary[k].as_f64().unwrap());
+    assert_eq!(num("peak_force_n"), r[5]);
+    assert_eq!(summary["steps"].as_u64().unwrap().to_string(), r[8]);
+    assert_eq!(summary["broken_bonds"].as_u64().unwrap().to_string(), r[9]);
+    assert_eq!(num("displacement_at_peak_m"), r[10]);
+    assert_eq!(num("work_to_peak_j"), r[11]);
+
+    // The analysis: every test in breakage_forces.csv with its stored force, the breakages'
+    // mean in strength.csv, and the Weibull plot.
+    let analysis = out.join("analysis");
+    let (h, tests) = read_csv(&analysis.join("breakage_forces.csv"));
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    assert_eq!(tests.len(), 4);
+    let mut stored: Vec<f64> = runs.iter().map(|r| r[5].parse().unwrap()).collect();
+    stored.sort_by(f64::total_cmp);
+    let listed: Vec<f64> = tests
+        .iter()
+        .map(|t| t[col("peak_force_N")].parse().unwrap())
+        .collect();
+    assert_eq!(listed, stored, "ascending, exactly as stored");
+    let broke: Vec<f64> = runs
+        .iter()
+        .filter(|r| r[6] == "force_drop")
+        .map(|r| r[5].parse().unwrap())
+        .collect();
+    for t in &tests {
+        assert_eq!(
+            &t[col("censored")] == "true",
+            &t[col("end_reason")] != "force_drop"
+        );
+    }
+    let (h, fits) = read_csv(&analysis.join("strength.csv"));
+    let fit = |n: &str| fits[0][h.iter().position(|c| c == n).unwrap()].to_string();
+    assert_eq!(fit("breakages"), broke.len().to_string());
+    if !broke.is_empty() {
+        let mean = broke.iter().sum::<f64>() / broke.len() as f64;
+        let listed: f64 = fit("breakage_force_mean_N").parse().unwrap();
+        assert!((listed - mean).abs() <= 1e-12 * mean, "{listed} vs {mean}");
+    }
+    if fit("status") == "ok" && broke.len() == 4 {
+        // Without censoring F_0 = (mean of F^m)^(1/m), a power mean: within the forces' span.
+        let f0: f64 = fit("F0_N").parse().unwrap();
+        assert!(stored[0] <= f0 && f0 <= stored[3], "{f0} vs {stored:?}");
+    }
+    for f in ["breakage_force_weibull.png", "breakage_force_weibull.svg"] {
+        assert!(analysis.join(f).is_file(), "{f}");
+    }
+    // Impact figures are neither drawn nor noted as skipped for a campaign without impacts.
+    let json = std::fs::read_to_string(analysis.join("analysis.json")).unwrap();
+    assert!(!json.contains("fig3_largest_fragment skipped"), "{json}");
+    ok(&["report", s(&out)]);
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(page.contains("Weibull modulus m"), "no strength table");
+    ok(&["export", s(&out)]);
+    let (h, rows) = read_csv(&out.join("runs.csv"));
+    assert!(h.iter().any(|c| c == "peak_force_n") && h.iter().any(|c| c == "test"));
+    assert_eq!(rows.len(), 4);
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! The per-run data an ensemble analysis reads: what a campaign stores for each finished impact.
+//! The per-run data an ensemble analysis reads: what a campaign stores for each finished run.
 //!
 //! Positions and directions are in the impact frame: the impact axis is z (the sample moves
 //! towards -z onto the plate z = 0) and passes through x = y = 0, the sample's centroid at
@@ -29,7 +29,22 @@ pub struct BreakRecord {
     pub label: BondLabel,
 }
 
-/// One finished impact of a campaign.
+/// What a crushing test adds to its record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CrushRecord {
+    /// Peak force on the upper platen, N.
+    pub peak_force_n: f64,
+    /// Platen travel at the peak, m.
+    pub displacement_at_peak_m: f64,
+    /// Work of the upper platen up to the peak, J.
+    pub work_to_peak_j: f64,
+    /// Height of the sample between the platens at the start, m.
+    pub height_m: f64,
+    /// `force_drop`, `gave_way` or `max_displacement`.
+    pub end_reason: String,
+}
+
+/// One finished run of a campaign: an impact, or a crushing test (`energy_j` 0, `crush` set).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunRecord {
     /// The sample's name in the campaign (unique per campaign, e.g. "crystalline-12.7mm").
@@ -57,4 +72,6 @@ pub struct RunRecord {
     pub fragment_mass_fractions: Vec<f64>,
     /// Every broken bond, in the order they broke.
     pub breaks: Vec<BreakRecord>,
+    /// The crushing test's results; `None` for an impact.
+    pub crush: Option<CrushRecord>,
 }

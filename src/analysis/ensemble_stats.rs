@@ -183,6 +183,7 @@ pub(crate) mod tests {
             m21: 0.1,
             fragment_mass_fractions: vec![m1st, 1.0 - m1st],
             breaks: Vec::new(),
+            crush: None,
         }
     }
 

@@ -4,7 +4,8 @@
 //! Ensemble modules, by what they compute: [`ensemble_stats`] (means and standard errors per
 //! energy), [`critical_energy`] (K_c and its bootstrap), [`distribution`] (F(m)), [`fits`]
 //! (power law), [`astrom`] (the Åström two-term form), [`maps`] (broken-bond maps),
-//! [`crack_planes`] (crack-plane classes), [`report`] (the per-sample reduction, the CSV tables and
+//! [`crack_planes`] (crack-plane classes), [`strength`] (breakage forces of crushing tests and
+//! their Weibull fit), [`report`] (the per-sample reduction, the CSV tables and
 //! `analysis.json`), and [`figures`] (the plots). [`lattice`] gives the crystalline sample's
 //! lattice as a material: its elastic constants and tensile strengths.
 
@@ -20,6 +21,7 @@ pub mod fragments;
 pub mod lattice;
 pub mod maps;
 pub mod report;
+pub mod strength;
 pub mod stress;
 #[cfg(test)]
 mod synthetic;

@@ -4,7 +4,9 @@
 //! Per sample: the ensemble averages vs K ([`super::ensemble_stats`]), K_c
 //! ([`super::critical_energy`]), F(m) with its power-law fit at the energy nearest K_c and at the
 //! highest energy, the Åström fits (tau fixed at 5/3 and free) at the highest energy, the
-//! broken-bond maps at those two energies, and the crack-plane classes vs K. Anything that cannot
+//! broken-bond maps at those two energies, and the crack-plane classes vs K. A sample of crushing
+//! tests gets its breakage forces and their Weibull fit instead ([`super::strength`]). Anything
+//! that cannot
 //! be computed (one energy, no fragments, no breaks, a failed fit) is left out with a note in
 //! [`Analysis::notes`], never a panic.
 
@@ -31,6 +33,7 @@ use super::fits::{FitOutcome, POWER_LAW_MAX_MASS, PowerLawFit, fit_power_law};
 use super::maps::{
     BrokenBondMap, MAP_BINS, bond_spacing, broken_bond_map, has_initial_positions, map_half_width,
 };
+use super::strength::{StrengthAnalysis, strength};
 use super::{figures, tables};
 use crate::{Error, Result};
 
@@ -100,6 +103,10 @@ pub struct SampleAnalysis {
     pub maps: Vec<MapEntry>,
     /// Crack-plane classes per energy.
     pub crack_planes: Vec<CrackPlanePoint>,
+    /// The breakage forces and their Weibull fit, for a sample of crushing tests (whose runs
+    /// have no energy, so every impact statistic above is empty).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub strength: Option<StrengthAnalysis>,
 }
 
 impl SampleAnalysis {
@@ -140,6 +147,8 @@ pub struct Methods {
     pub meridional_max_elevation_deg: f64,
     /// Azimuthal: normal elevation above this, degrees.
     pub azimuthal_min_elevation_deg: f64,
+    /// Weibull fit of the crushing tests' breakage forces, in words.
+    pub breakage_force_fit: &'static str,
 }
 
 impl Default for Methods {
@@ -173,6 +182,12 @@ impl Default for Methods {
             map_bins: MAP_BINS,
             meridional_max_elevation_deg: MERIDIONAL_MAX_ELEVATION_DEG,
             azimuthal_min_elevation_deg: AZIMUTHAL_MIN_ELEVATION_DEG,
+            breakage_force_fit: "two-parameter Weibull law P(F) = 1 - exp(-(F / F_0)^m) by \
+                maximum likelihood; a test that did not break (gave_way, max_displacement) is \
+                right-censored at its peak force; standard errors from the observed information \
+                in (m, ln F_0); plotting positions (i - 0.3) / (n + 0.4) of Johnson's adjusted \
+                ranks; strength scale 2.8 F_0 / (pi d^2) (Hiramatsu-Oka), d the mean height \
+                between the platens",
         }
     }
 }
@@ -193,6 +208,33 @@ pub struct Analysis {
 /// Reduces one sample's records.
 pub fn analyze_sample(group: &SampleGroup, notes: &mut Vec<String>) -> SampleAnalysis {
     let name = &group.sample;
+    let records: Vec<&RunRecord> = group.records().collect();
+    if let Some(strength) = strength(&records) {
+        if let FitOutcome::Failed { reason } = &strength.weibull {
+            notes.push(format!(
+                "{name}: Weibull fit of the breakage force failed: {reason}"
+            ));
+        }
+        if strength.censored > 0 {
+            notes.push(format!(
+                "{name}: {} of {} crushing tests did not break (gave way or reached the maximum \
+                 displacement); the fit takes their peaks as censored",
+                strength.censored, strength.tests
+            ));
+        }
+        return SampleAnalysis {
+            sample: name.clone(),
+            kind: group.kind.clone(),
+            runs: records.len(),
+            single_element_mass: single_element_mass(group.records()),
+            energies: Vec::new(),
+            critical_energy: None,
+            mass_distributions: Vec::new(),
+            maps: Vec::new(),
+            crack_planes: Vec::new(),
+            strength: Some(strength),
+        };
+    }
     let energies = energy_points(group);
     let kc = critical_energy(group);
     if kc.is_none() {
@@ -274,6 +316,7 @@ pub fn analyze_sample(group: &SampleGroup, notes: &mut Vec<String>) -> SampleAna
         mass_distributions,
         maps,
         crack_planes: crack_planes_vs_energy(group),
+        strength: None,
     }
 }
 

@@ -88,6 +88,7 @@ fn synthetic_run(
         m21: stats.m21,
         fragment_mass_fractions: masses,
         breaks,
+        crush: None,
     }
 }
 

@@ -1,4 +1,5 @@
-//! CSV tables of every plotted number, one per figure, plus K_c and the fit parameters. Headers
+//! CSV tables of every plotted number, one per figure, plus K_c and the fit parameters, and for
+//! crushing tests the breakage forces and their Weibull fit (`_N` newtons, `_Pa` pascals). Headers
 //! carry units (`_J` joules, `_mm` millimetres, `_over_M` a mass over the sample mass; F(m) is
 //! fragments per realization per unit m / M). A missing value is an empty field, an undefined
 //! one (a standard error of one realization) `NaN`. A failed fit (see `analysis::fits`) has
@@ -28,6 +29,10 @@ pub const CRACK_PLANES_CSV: &str = "crack_planes.csv";
 pub const CRITICAL_ENERGY_CSV: &str = "critical_energy.csv";
 /// Fit parameters per sample.
 pub const FITS_CSV: &str = "fits.csv";
+/// Every crushing test's peak force, with its plotting position.
+pub const BREAKAGE_FORCES_CSV: &str = "breakage_forces.csv";
+/// The breakage force's Weibull fit per crushing sample.
+pub const STRENGTH_CSV: &str = "strength.csv";
 
 fn num(x: f64) -> String {
     format!("{x}")
@@ -193,7 +198,105 @@ pub fn write_tables(samples: &[SampleAnalysis], dir: &Path) -> Result<Vec<String
     files.push(mass_table(samples, dir, EnergyChoice::Highest)?);
     files.push(fits_table(samples, dir)?);
     files.push(maps_table(samples, dir)?);
+    if samples.iter().any(|s| s.strength.is_some()) {
+        files.extend(strength_tables(samples, dir)?);
+    }
     Ok(files)
+}
+
+/// The crushing tests' breakage forces, one row per test, and their Weibull fit per sample.
+fn strength_tables(samples: &[SampleAnalysis], dir: &Path) -> Result<Vec<String>> {
+    let mut tests = Vec::new();
+    let mut fits = Vec::new();
+    for s in samples {
+        let Some(st) = &s.strength else { continue };
+        for f in &st.forces {
+            tests.push(vec![
+                s.sample.clone(),
+                s.kind.clone(),
+                f.realization.to_string(),
+                f.seed.to_string(),
+                num(f.peak_force_n),
+                num(f.displacement_at_peak_m * 1e3),
+                num(f.work_to_peak_j),
+                f.end_reason.clone(),
+                f.censored.to_string(),
+                opt(f.probability),
+            ]);
+        }
+        let (status, params, reason) = match &st.weibull {
+            FitOutcome::Ok(w) => (
+                "ok",
+                [w.modulus, w.modulus_se, w.scale_n, w.scale_se_n, w.median_n].map(num),
+                String::new(),
+            ),
+            FitOutcome::Failed { reason } => ("failed", Default::default(), reason.clone()),
+        };
+        fits.push(
+            [
+                vec![
+                    s.sample.clone(),
+                    s.kind.clone(),
+                    st.tests.to_string(),
+                    st.breakages.to_string(),
+                    st.censored.to_string(),
+                    num(st.mean_force_n),
+                    num(st.sd_force_n),
+                    num(st.mean_work_to_peak_j),
+                    num(st.mean_largest_fragment),
+                    num(st.diameter_m * 1e3),
+                    status.to_string(),
+                ],
+                params.to_vec(),
+                vec![opt(st.strength_scale_pa), reason],
+            ]
+            .concat(),
+        );
+    }
+    Ok(vec![
+        write_csv(
+            dir,
+            BREAKAGE_FORCES_CSV,
+            &[
+                "sample",
+                "kind",
+                "realization",
+                "seed",
+                "peak_force_N",
+                "displacement_at_peak_mm",
+                "work_to_peak_J",
+                "end_reason",
+                "censored",
+                "plotting_position",
+            ],
+            &tests,
+        )?,
+        write_csv(
+            dir,
+            STRENGTH_CSV,
+            &[
+                "sample",
+                "kind",
+                "tests",
+                "breakages",
+                "censored",
+                "breakage_force_mean_N",
+                "breakage_force_sd_N",
+                "work_to_peak_mean_J",
+                "m1st_over_M_mean",
+                "diameter_mm",
+                "status",
+                "weibull_modulus",
+                "weibull_modulus_se",
+                "F0_N",
+                "F0_se_N",
+                "median_force_N",
+                "strength_scale_Pa",
+                "reason",
+            ],
+            &fits,
+        )?,
+    ])
 }
 
 fn astrom_columns(fit: Option<&FitOutcome<AstromFit>>, m: f64) -> [String; 3] {

@@ -1,5 +1,5 @@
-//! Ensemble campaigns: samples x energies x realizations, run in parallel, stored in SQLite,
-//! resumable, splittable into shards.
+//! Ensemble campaigns: samples x energies x realizations (impacts) or samples x realizations
+//! (crushing tests), run in parallel, stored in SQLite, resumable, splittable into shards.
 //!
 //! The steps, in order:
 //! 1. [`Prepared::load`] reads the campaign file ([`spec`]), its parameters, and makes every
@@ -17,7 +17,9 @@
 //! A run's seed is [`hash::run_seed`] of (base seed, sample name, energy, realization), so any
 //! run can be repeated alone:
 //! `shatter impact --sample DIR/samples/NAME --params DIR/samples/NAME/params.toml
-//! --energy-j K --seed SEED --orientation O` gives the stored results. Failed runs stay stored
+//! --energy-j K --seed SEED --orientation O` gives the stored results (`shatter crush` with the
+//! sample's `speed_m_s`, `stop_force_fraction` and `max_displacement_mm` for a crushing test,
+//! whose energy is 0). Failed runs stay stored
 //! as failed and are not retried on resume unless asked (`retry_failed`).
 
 pub mod db;
@@ -162,23 +164,38 @@ impl Prepared {
             .collect())
     }
 
-    /// The `shatter impact` command that repeats `run` alone in results folder `out`.
+    /// The `shatter impact` (or `shatter crush`) command that repeats `run` alone in results
+    /// folder `out`.
     pub fn rerun_command(&self, out: &Path, run: &PlannedRun) -> String {
         let s = &self.campaign.samples[run.sample];
         let dir: PathBuf = out.join("samples").join(&s.name);
-        let angle = if s.angle_deg > 0.0 {
-            format!(" --angle-deg {}", s.angle_deg)
-        } else {
-            String::new()
-        };
-        format!(
-            "shatter impact --sample {} --params {} --energy-j {} --seed {} --orientation '{}'{angle}",
+        let common = format!(
+            "--sample {} --params {} --seed {} --orientation '{}'",
             dir.display(),
             dir.join("params.toml").display(),
-            run.energy_j,
             run.seed,
             s.orientation
-        )
+        );
+        match &s.crush {
+            None => {
+                let angle = if s.angle_deg > 0.0 {
+                    format!(" --angle-deg {}", s.angle_deg)
+                } else {
+                    String::new()
+                };
+                format!("shatter impact {common} --energy-j {}{angle}", run.energy_j)
+            }
+            Some(c) => {
+                let travel = c
+                    .max_displacement_mm
+                    .map(|d| format!(" --max-displacement-mm {d}"))
+                    .unwrap_or_default();
+                format!(
+                    "shatter crush {common} --speed-m-s {} --stop-force-fraction {}{travel}",
+                    c.speed_m_s, c.stop_force_fraction
+                )
+            }
+        }
     }
 }
 

@@ -1,7 +1,7 @@
-//! Running a campaign's impacts in parallel.
+//! Running a campaign's impacts and crushing tests in parallel.
 //!
 //! `threads` worker threads each own a one-thread rayon pool and take the next pending run
-//! from a shared counter, so every impact runs single-threaded (its results do not depend on
+//! from a shared counter, so every run is single-threaded (its results do not depend on
 //! the thread count) and the cores are kept busy with whole runs. Finished runs go over a
 //! channel to the calling thread, the single writer, which hands each to `on_finished` (the
 //! database commits it in one transaction).
@@ -13,7 +13,9 @@ use std::time::Instant;
 
 use super::plan::PlannedRun;
 use super::samples::PreparedSample;
-use super::spec::{Campaign, SampleSpec};
+use super::spec::{Campaign, CrushSpec, SampleSpec, Test};
+use crate::analysis::Fragment;
+use crate::crush::{Crush, CrushSummary};
 use crate::dem::BreakEvent;
 use crate::impact::Summary;
 use crate::impact::{Impact, ImpactSpeed};
@@ -35,11 +37,46 @@ pub struct FragmentRow {
     pub mass_fraction: f64,
 }
 
+/// The `summary.json` record of a run: an impact's or a crushing test's.
+#[derive(Debug, Clone)]
+pub enum RunSummary {
+    /// An impact.
+    Impact(Summary),
+    /// A crushing test.
+    Crush(CrushSummary),
+}
+
+impl RunSummary {
+    /// m_1st / M at the end.
+    pub fn largest_fragment_mass_fraction(&self) -> f64 {
+        match self {
+            RunSummary::Impact(s) => s.largest_fragment_mass_fraction,
+            RunSummary::Crush(s) => s.largest_fragment_mass_fraction,
+        }
+    }
+
+    /// Bonds broken.
+    pub fn broken_bonds(&self) -> usize {
+        match self {
+            RunSummary::Impact(s) => s.broken_bonds,
+            RunSummary::Crush(s) => s.broken_bonds,
+        }
+    }
+
+    /// Wall-clock time of the run, s.
+    pub fn wall_time_s(&self) -> f64 {
+        match self {
+            RunSummary::Impact(s) => s.wall_time_s,
+            RunSummary::Crush(s) => s.wall_time_s,
+        }
+    }
+}
+
 /// What a successful run produced.
 #[derive(Debug, Clone)]
 pub struct RunResults {
     /// Its `summary.json` record.
-    pub summary: Summary,
+    pub summary: RunSummary,
     /// Fragments, largest first.
     pub fragments: Vec<FragmentRow>,
     /// Broken bonds, in the order they broke.
@@ -53,7 +90,9 @@ pub struct FinishedRun {
     pub sample: String,
     /// Sample kind (`crystalline`, ..., `folder`).
     pub kind: String,
-    /// Collision energy K, J.
+    /// `impact` or `crush`.
+    pub test: Test,
+    /// Collision energy K, J (0 for a crushing test).
     pub energy_j: f64,
     /// Realization, 0-based.
     pub realization: u32,
@@ -65,36 +104,77 @@ pub struct FinishedRun {
     pub result: std::result::Result<RunResults, String>,
 }
 
-/// Runs one impact of the campaign (on the calling thread's rayon pool).
-pub fn run_one(spec: &SampleSpec, sample: &PreparedSample, run: &PlannedRun) -> FinishedRun {
-    let attempt = || -> Result<RunResults> {
-        let q = parse_orientation(&spec.orientation)?;
-        let speed = ImpactSpeed::Energy(run.energy_j);
-        let mut imp = Impact::prepare(&sample.sample, &spec.params, speed, q, run.seed)?;
-        imp.aim(spec.angle_deg)?;
-        let start = Instant::now();
-        let outcome = imp.run(THERMO_EVERY, |_, _| Ok(()))?;
-        let wall = start.elapsed().as_secs_f64();
-        let summary = imp.summary(
-            &outcome,
-            sample.description.clone(),
-            spec.orientation.clone(),
-            wall,
-        );
-        let fragments = outcome
-            .fragments
-            .iter()
-            .map(|f| FragmentRow {
-                n_particles: f.particles.len(),
-                mass_kg: f.mass,
-                mass_fraction: f.mass_fraction,
-            })
-            .collect();
-        Ok(RunResults {
-            summary,
-            fragments,
-            breaks: std::mem::take(&mut imp.sim.breaks),
+/// The database's rows of a run's fragments.
+fn fragment_rows(fragments: &[Fragment]) -> Vec<FragmentRow> {
+    fragments
+        .iter()
+        .map(|f| FragmentRow {
+            n_particles: f.particles.len(),
+            mass_kg: f.mass,
+            mass_fraction: f.mass_fraction,
         })
+        .collect()
+}
+
+/// One impact at the run's energy.
+fn impact(spec: &SampleSpec, sample: &PreparedSample, run: &PlannedRun) -> Result<RunResults> {
+    let q = parse_orientation(&spec.orientation)?;
+    let speed = ImpactSpeed::Energy(run.energy_j);
+    let mut imp = Impact::prepare(&sample.sample, &spec.params, speed, q, run.seed)?;
+    imp.aim(spec.angle_deg)?;
+    let start = Instant::now();
+    let outcome = imp.run(THERMO_EVERY, |_, _| Ok(()))?;
+    let wall = start.elapsed().as_secs_f64();
+    let summary = imp.summary(
+        &outcome,
+        sample.description.clone(),
+        spec.orientation.clone(),
+        wall,
+    );
+    Ok(RunResults {
+        summary: RunSummary::Impact(summary),
+        fragments: fragment_rows(&outcome.fragments),
+        breaks: std::mem::take(&mut imp.sim.breaks),
+    })
+}
+
+/// One crushing test, as `shatter crush` runs it.
+fn crush(
+    spec: &SampleSpec,
+    loading: &CrushSpec,
+    sample: &PreparedSample,
+    run: &PlannedRun,
+) -> Result<RunResults> {
+    let q = parse_orientation(&spec.orientation)?;
+    let mut test = Crush::prepare(
+        &sample.sample,
+        &spec.params,
+        loading.settings(),
+        q,
+        run.seed,
+    )?;
+    let start = Instant::now();
+    let outcome = test.run(THERMO_EVERY, |_, _| Ok(()))?;
+    let wall = start.elapsed().as_secs_f64();
+    let summary = test.summary(
+        &outcome,
+        sample.description.clone(),
+        spec.orientation.clone(),
+        wall,
+    );
+    Ok(RunResults {
+        summary: RunSummary::Crush(summary),
+        fragments: fragment_rows(&outcome.fragments),
+        breaks: std::mem::take(&mut test.sim.breaks),
+    })
+}
+
+/// Runs one run of the campaign, an impact or a crushing test (on the calling thread's rayon
+/// pool).
+pub fn run_one(spec: &SampleSpec, sample: &PreparedSample, run: &PlannedRun) -> FinishedRun {
+    let attempt = || match &spec.crush {
+        None => impact(spec, sample, run),
+        Some(loading) => crush(spec, loading, sample, run),
     };
     let result = match catch_unwind(AssertUnwindSafe(attempt)) {
         Ok(Ok(r)) => Ok(r),
@@ -111,6 +191,7 @@ pub fn run_one(spec: &SampleSpec, sample: &PreparedSample, run: &PlannedRun) -> 
     FinishedRun {
         sample: spec.name.clone(),
         kind: spec.kind.clone(),
+        test: spec.test(),
         energy_j: run.energy_j,
         realization: run.realization,
         seed: run.seed,

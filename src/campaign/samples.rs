@@ -5,6 +5,7 @@ use glam::DQuat;
 
 use super::hash::sample_hash;
 use super::spec::{Campaign, SampleKind, SampleSource};
+use crate::crush;
 use crate::params::Params;
 use crate::sample::orientation::parse_orientation;
 use crate::sample::{amorphous, crystalline, io, multiphase};
@@ -82,10 +83,22 @@ pub fn prepare_all(c: &Campaign, path: &std::path::Path) -> Result<Vec<PreparedS
                     io::read_sample(folder).map(|sample| (sample, folder.display().to_string()))
                 }
             };
-            let (sample, description) = made.map_err(|e| Error::CampaignFile {
+            let bad = |message: String| Error::CampaignFile {
                 path: path.to_path_buf(),
-                message: format!("samples[{k}] ('{}') cannot be made: {e}", s.name),
-            })?;
+                message: format!("samples[{k}] ('{}') {message}", s.name),
+            };
+            let (sample, description) = made.map_err(|e| bad(format!("cannot be made: {e}")))?;
+            if let Some(c) = &s.crush {
+                // The sample's height between the platens bounds the travel asked for.
+                let q = parse_orientation(&s.orientation)?;
+                c.settings()
+                    .travel(crush::height(&sample, q))
+                    .map_err(|e| {
+                        bad(e
+                            .to_string()
+                            .replace("--max-displacement-mm", "max_displacement_mm"))
+                    })?;
+            }
             Ok(PreparedSample {
                 hash: sample_hash(&sample),
                 sample,

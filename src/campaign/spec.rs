@@ -23,7 +23,20 @@
 //! angle_deg = 30            # optional per-sample override (an oblique impact)
 //! max_time_us = 300         # optional per-sample override
 //! params = "other.toml"     # optional per-sample parameter file (instead of the campaign's)
+//!
+//! [[samples]]               # a sample of crushing tests, as `shatter crush`: no energies
+//! kind = "crystalline"
+//! radius_mm = 2
+//! test = "crush"            # "impact" (the default) or "crush"
+//! realizations = 20         # tests, each with its own seed (Weibull thresholds)
+//! speed_m_s = 0.2           # optional, crush only; as `shatter crush --speed-m-s`
+//! max_displacement_mm = 0.4 # optional, crush only (default a tenth of the diameter)
+//! stop_force_fraction = 0.2 # optional, crush only
 //! ```
+//!
+//! A crushing sample's runs carry the energy 0 in their key (sample, energy, realization); its
+//! platens have static friction, as `shatter crush` without `--viscous-friction`. The
+//! campaign-wide `angle_deg` and `max_time_us` apply to impacts only.
 //!
 //! Relative paths (`params`, `sample`) are taken from the campaign file's folder. Unknown keys
 //! are rejected by name; every other problem names the sample and the key.
@@ -33,6 +46,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::energies::energies;
+use crate::crush::{CrushSettings, DEFAULT_SPEED_M_S, DEFAULT_STOP_FORCE_FRACTION};
 use crate::params::Params;
 use crate::sample::orientation::parse_orientation;
 use crate::{Error, Result};
@@ -87,6 +101,55 @@ struct SampleEntry {
     angle_deg: Option<f64>,
     max_time_us: Option<f64>,
     params: Option<PathBuf>,
+    test: Option<Test>,
+    speed_m_s: Option<f64>,
+    max_displacement_mm: Option<f64>,
+    stop_force_fraction: Option<f64>,
+}
+
+/// What a sample's runs are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Test {
+    /// The impact on the plate at the sample's energies.
+    #[default]
+    Impact,
+    /// The crushing test between two platens.
+    Crush,
+}
+
+impl Test {
+    /// The name used in files and in the database.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Test::Impact => "impact",
+            Test::Crush => "crush",
+        }
+    }
+}
+
+/// How a crushing sample's tests load it (see [`crate::crush::CrushSettings`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CrushSpec {
+    /// Speed of the upper platen, m/s.
+    pub speed_m_s: f64,
+    /// Platen travel at which a test ends, mm (default: a tenth of the diameter).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_displacement_mm: Option<f64>,
+    /// A test ends once the force falls below this fraction of its peak.
+    pub stop_force_fraction: f64,
+}
+
+impl CrushSpec {
+    /// The settings of `shatter crush` that these are (static friction at the platens).
+    pub fn settings(&self) -> CrushSettings {
+        CrushSettings {
+            speed_m_s: self.speed_m_s,
+            max_displacement_m: self.max_displacement_mm.map(|d| d * 1e-3),
+            stop_force_fraction: self.stop_force_fraction,
+            static_friction: true,
+        }
+    }
 }
 
 /// Where a sample comes from.
@@ -131,8 +194,22 @@ pub struct SampleSpec {
     pub angle_deg: f64,
     /// How the sample is made.
     pub source: SampleSource,
+    /// Crushing tests instead of impacts (`None`: impacts, and no key in the fingerprint, so
+    /// impact campaigns keep theirs). Its `energies_j` is then `[0]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub crush: Option<CrushSpec>,
     /// The parameters of this sample's runs (the campaign's, with its `max_time_us`).
     pub params: Params,
+}
+
+impl SampleSpec {
+    /// What this sample's runs are.
+    pub fn test(&self) -> Test {
+        match self.crush {
+            Some(_) => Test::Crush,
+            None => Test::Impact,
+        }
+    }
 }
 
 /// A resolved campaign: everything that decides its results, and nothing else.
@@ -198,7 +275,7 @@ impl Campaign {
         toml::to_string(self).expect("a resolved campaign always serialises")
     }
 
-    /// Number of runs the whole campaign asks for.
+    /// Number of runs the whole campaign asks for (a crushing sample's energy list is `[0]`).
     pub fn run_count(&self) -> usize {
         self.samples
             .iter()
@@ -304,9 +381,35 @@ fn resolve_sample(
         SampleSource::Generated { kind, .. } => kind.as_str().to_string(),
         SampleSource::Folder { .. } => "folder".to_string(),
     };
-    let energies_j = match &e.energies_j {
-        Some(v) => energies(v)?,
-        None => {
+    let test = e.test.unwrap_or_default();
+    let crush = match test {
+        Test::Crush => Some(crush_spec(e)?),
+        Test::Impact => {
+            for (key, given) in [
+                ("speed_m_s", e.speed_m_s.is_some()),
+                ("max_displacement_mm", e.max_displacement_mm.is_some()),
+                ("stop_force_fraction", e.stop_force_fraction.is_some()),
+            ] {
+                if given {
+                    return Err(format!(
+                        "`{key}` applies to crushing tests only: add test = \"crush\""
+                    ));
+                }
+            }
+            None
+        }
+    };
+    let energies_j = match (&e.energies_j, test) {
+        (Some(_), Test::Crush) => {
+            return Err(
+                "`energies_j` is given with test = \"crush\": a crushing test has no \
+                        collision energy (its platen speed is `speed_m_s`)"
+                    .into(),
+            );
+        }
+        (None, Test::Crush) => vec![0.0],
+        (Some(v), Test::Impact) => energies(v)?,
+        (None, Test::Impact) => {
             return Err(
                 "no `energies_j`: expected a list of energies in J, or a range \
                             { from = 40, to = 200, count = 9 }"
@@ -314,6 +417,19 @@ fn resolve_sample(
             );
         }
     };
+    if test == Test::Crush {
+        for (key, given) in [
+            ("angle_deg", e.angle_deg.is_some()),
+            ("max_time_us", e.max_time_us.is_some()),
+        ] {
+            if given {
+                return Err(format!(
+                    "`{key}` is given with test = \"crush\": it applies to impacts only (a \
+                     crushing test ends at its maximum displacement or force drop)"
+                ));
+            }
+        }
+    }
     let realizations = e
         .realizations
         .or(file.realizations)
@@ -329,7 +445,10 @@ fn resolve_sample(
         .or_else(|| file.orientation.clone())
         .unwrap_or_else(|| "0,0,0".into());
     parse_orientation(&orientation).map_err(|err| format!("orientation: {err}"))?;
-    let angle_deg = e.angle_deg.or(file.angle_deg).unwrap_or(0.0);
+    let angle_deg = match test {
+        Test::Impact => e.angle_deg.or(file.angle_deg).unwrap_or(0.0),
+        Test::Crush => 0.0,
+    };
     if !(angle_deg.is_finite() && (0.0..90.0).contains(&angle_deg)) {
         return Err(format!(
             "angle_deg = {angle_deg} is invalid: expected degrees in [0, 90) from the plate \
@@ -340,7 +459,11 @@ fn resolve_sample(
         Some(p) => Params::load(&base.join(p)).map_err(|err| format!("params: {err}"))?,
         None => params.clone(),
     };
-    if let Some(t) = e.max_time_us.or(file.max_time_us) {
+    if let Some(t) = e
+        .max_time_us
+        .or(file.max_time_us)
+        .filter(|_| test == Test::Impact)
+    {
         if !(t.is_finite() && t > 0.0) {
             return Err(format!(
                 "max_time_us = {t} is invalid: expected a finite number > 0"
@@ -356,8 +479,26 @@ fn resolve_sample(
         orientation,
         angle_deg,
         source,
+        crush,
         params,
     })
+}
+
+/// The loading of a crushing sample, checked as `shatter crush` checks it.
+fn crush_spec(e: &SampleEntry) -> std::result::Result<CrushSpec, String> {
+    let spec = CrushSpec {
+        speed_m_s: e.speed_m_s.unwrap_or(DEFAULT_SPEED_M_S),
+        max_displacement_mm: e.max_displacement_mm,
+        stop_force_fraction: e.stop_force_fraction.unwrap_or(DEFAULT_STOP_FORCE_FRACTION),
+    };
+    spec.settings().validate().map_err(|err| {
+        // The message names the CLI flag; here the key is what the user wrote.
+        err.to_string()
+            .replace("--speed-m-s", "speed_m_s")
+            .replace("--max-displacement-mm", "max_displacement_mm")
+            .replace("--stop-force-fraction", "stop_force_fraction")
+    })?;
+    Ok(spec)
 }
 
 /// Whether an impact angle is head-on (the default, not written).
@@ -412,6 +553,29 @@ mod tests {
         assert!(!head_on.to_toml_string().contains("angle_deg"));
         let explicit = parse(&format!("{ONE}energies_j = [1]\nangle_deg = 0\n")).unwrap();
         assert_eq!(explicit.to_toml_string(), head_on.to_toml_string());
+    }
+
+    #[test]
+    fn a_crushing_sample_has_one_energy_zero_and_impacts_keep_their_resolved_text() {
+        let c = parse(&format!(
+            "{ONE}test = \"crush\"\nspeed_m_s = 0.5\n[[samples]]\nname = \"b\"\n\
+             kind = \"crystalline\"\nradius_mm = 1.5\nenergies_j = [1]\n"
+        ))
+        .unwrap();
+        let crush = &c.samples[0];
+        assert_eq!(crush.test(), Test::Crush);
+        assert_eq!(crush.energies_j, [0.0]);
+        let spec = crush.crush.unwrap();
+        assert_eq!(spec.speed_m_s, 0.5);
+        assert_eq!(spec.stop_force_fraction, DEFAULT_STOP_FORCE_FRACTION);
+        assert_eq!(spec.max_displacement_mm, None);
+        assert_eq!(c.run_count(), 2 + 2);
+        assert_eq!(c.samples[1].test(), Test::Impact);
+        let text = c.to_toml_string();
+        assert!(text.contains("speed_m_s = 0.5"), "{text}");
+        // An impact sample writes no crushing keys, so its campaign keeps its fingerprint.
+        let impact = parse(&format!("{ONE}energies_j = [1]\n")).unwrap();
+        assert!(!impact.to_toml_string().contains("crush"));
     }
 
     #[test]

@@ -9,6 +9,8 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use shatter::campaign::runner::RunSummary;
+use shatter::campaign::spec::Test;
 use shatter::campaign::{DB_FILE, Prepared, Shard, db, export, runner};
 use shatter::output::folder::FolderCommand;
 
@@ -125,10 +127,16 @@ pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
         |done| {
             store.insert(&done, retry)?;
             finished += 1;
-            let what = format!(
-                "sample {} K = {} J realization {} seed {}",
-                done.sample, done.energy_j, done.realization, done.seed
-            );
+            let what = match done.test {
+                Test::Impact => format!(
+                    "sample {} K = {} J realization {} seed {}",
+                    done.sample, done.energy_j, done.realization, done.seed
+                ),
+                Test::Crush => format!(
+                    "sample {} crushing test {} seed {}",
+                    done.sample, done.realization, done.seed
+                ),
+            };
             match &done.result {
                 Err(e) => {
                     failed += 1;
@@ -138,13 +146,21 @@ pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
                     });
                 }
                 // Off a terminal (a batch job's log) each run gets a line instead of the bar.
-                Ok(r) if !on_terminal => eprintln!(
-                    "[{finished}/{}] {what}: m_1st/M = {:.4}, {} broken bonds, {:.1} s",
-                    pending.len(),
-                    r.summary.largest_fragment_mass_fraction,
-                    r.summary.broken_bonds,
-                    r.summary.wall_time_s
-                ),
+                Ok(r) if !on_terminal => {
+                    let peak = match &r.summary {
+                        RunSummary::Crush(c) => {
+                            format!("peak force {:.4e} N ({}), ", c.peak_force_n, c.end_reason)
+                        }
+                        RunSummary::Impact(_) => String::new(),
+                    };
+                    eprintln!(
+                        "[{finished}/{}] {what}: {peak}m_1st/M = {:.4}, {} broken bonds, {:.1} s",
+                        pending.len(),
+                        r.summary.largest_fragment_mass_fraction(),
+                        r.summary.broken_bonds(),
+                        r.summary.wall_time_s()
+                    )
+                }
                 Ok(_) => {}
             }
             bar.set_message(format!("{failed} failed"));
@@ -208,12 +224,18 @@ pub fn analyze(a: AnalyzeArgs) -> anyhow::Result<()> {
     let analysis = shatter::analysis::write_analysis(&records, &out)
         .with_context(|| format!("writing the analysis into {}", out.display()))?;
     for s in &analysis.samples {
-        let kc = s
-            .critical_energy
-            .as_ref()
-            .map(|k| format!("K_c = {:.1} +- {:.1} J", k.kc_j, k.uncertainty_j))
-            .unwrap_or_else(|| "K_c not determined".into());
-        say!("{} ({}): {} runs, {kc}", s.sample, s.kind, s.runs);
+        let result = match (&s.strength, &s.critical_energy) {
+            (Some(st), _) => match st.weibull.ok() {
+                Some(w) => format!(
+                    "{} broke: Weibull F_0 = {:.4e} +- {:.2e} N, m = {:.2} +- {:.2}",
+                    st.breakages, w.scale_n, w.scale_se_n, w.modulus, w.modulus_se
+                ),
+                None => format!("{} broke: no Weibull fit", st.breakages),
+            },
+            (None, Some(k)) => format!("K_c = {:.1} +- {:.1} J", k.kc_j, k.uncertainty_j),
+            (None, None) => "K_c not determined".into(),
+        };
+        say!("{} ({}): {} runs, {result}", s.sample, s.kind, s.runs);
     }
     for n in &analysis.notes {
         say!("note: {n}");

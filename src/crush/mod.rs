@@ -106,6 +106,21 @@ impl CrushSettings {
         }
         Ok(())
     }
+
+    /// The platen travel at which a test of a sample `height` high ends, m; an error if the
+    /// maximum displacement asked for is not below the height.
+    pub fn travel(&self, height: f64) -> Result<f64> {
+        let d = self
+            .max_displacement_m
+            .unwrap_or(DEFAULT_MAX_DISPLACEMENT * height);
+        if d >= height {
+            return Err(Error::InvalidInput(format!(
+                "maximum displacement {d:e} m is invalid: the sample is only {height:e} m high; \
+                 expected less (--max-displacement-mm)"
+            )));
+        }
+        Ok(d)
+    }
 }
 
 /// Why a crushing test ended.
@@ -156,6 +171,14 @@ pub struct Peak {
     pub work: f64,
     /// Its time, s.
     pub time: f64,
+}
+
+/// The height of `sample` between the platens once turned by `orientation`, m.
+pub fn height(sample: &Sample, orientation: DQuat) -> f64 {
+    let mut s = sample.clone();
+    s.rotate_about_centroid(orientation);
+    let (lo, hi) = s.surface_z_range();
+    hi - lo
 }
 
 /// A prepared crushing test: the sample between the platens, at rest.
@@ -220,15 +243,7 @@ impl Crush {
         }
         let top = s.surface_z_range().1;
         let r_min = s.radius.iter().copied().fold(f64::INFINITY, f64::min);
-        let max_displacement = settings
-            .max_displacement_m
-            .unwrap_or(DEFAULT_MAX_DISPLACEMENT * top);
-        if max_displacement >= top {
-            return Err(Error::InvalidInput(format!(
-                "maximum displacement {max_displacement:e} m is invalid: the sample is only \
-                 {top:e} m high; expected less (--max-displacement-mm)"
-            )));
-        }
+        let max_displacement = settings.travel(top)?;
         let mut params = params.clone();
         params.plate.static_friction = settings.static_friction;
         let mut sim = Simulation::new(&s, &params, seed)?;

@@ -1,8 +1,9 @@
 //! The ensemble figures, each as PNG and SVG: the paper's Fig. 3 (largest fragment and m_21 vs
 //! K), Fig. 5 (broken bonds vs K / K_c), Fig. 6 (F(m) near K_c with the power law), Fig. 7 (F(m)
-//! at the highest energy with the Åström fit and its two terms), Fig. 8 (broken-bond maps), and
-//! the crack-plane classes vs K. A figure without finite data is skipped with a note; a drawing
-//! error is noted too (the tables still hold the numbers).
+//! at the highest energy with the Åström fit and its two terms), Fig. 8 (broken-bond maps), the
+//! crack-plane classes vs K, and the Weibull plot of the crushing tests' breakage forces. A
+//! figure without finite data is skipped with a note (an impact figure only where the campaign
+//! has impacts); a drawing error is noted too (the tables still hold the numbers).
 //!
 //! Text uses the embedded font ([`crate::plot::FONT`]). Samples keep the paper's colours by kind
 //! (crystalline blue squares, multiphase red triangles, amorphous black circles).
@@ -10,6 +11,7 @@
 mod energy;
 mod maps;
 mod mass;
+mod strength;
 
 use std::ops::Range;
 use std::path::Path;
@@ -35,6 +37,8 @@ pub const FIG7: &str = "fig7_mass_distribution_high";
 pub const FIG8: &str = "fig8_broken_bond_maps";
 /// Crack-plane classes vs K.
 pub const CRACK_PLANES: &str = "crack_planes";
+/// Weibull plot of the crushing tests' breakage forces.
+pub const BREAKAGE_FORCE: &str = "breakage_force_weibull";
 
 /// Axis label and tick font sizes, px.
 pub(crate) const LABEL_PX: u32 = 18;
@@ -80,8 +84,11 @@ pub fn write_figures(
 ) -> Vec<String> {
     register_font();
     let mut files = Vec::new();
+    let impacts = samples.iter().any(|s| s.strength.is_none());
     let skip = |notes: &mut Vec<String>, stem: &str, why: &str| {
-        notes.push(format!("figure {stem} skipped: {why}"));
+        if impacts || stem == BREAKAGE_FORCE {
+            notes.push(format!("figure {stem} skipped: {why}"));
+        }
     };
     if energy::has_fig3_data(samples) {
         save_figure!(dir, FIG3, (1300, 560), files, notes, |root| energy::fig3(
@@ -137,6 +144,14 @@ pub fn write_figures(
         });
     } else {
         skip(notes, FIG8, "no broken bonds to map");
+    }
+    // Only a campaign of crushing tests has this figure; impact campaigns are not told so.
+    if strength::has_data(samples) {
+        save_figure!(dir, BREAKAGE_FORCE, (800, 600), files, notes, |root| {
+            strength::weibull_plot(&root, samples)
+        });
+    } else if samples.iter().any(|s| s.strength.is_some()) {
+        skip(notes, BREAKAGE_FORCE, "no crushing test broke");
     }
     files
 }

@@ -97,43 +97,51 @@ impl CampaignDb {
             layout: 0,
         };
         db.layout = db.check_version()?;
-        db.add_angle_column()?;
+        db.add_missing_columns()?;
         Ok(db)
     }
 
-    /// Adds `runs.angle_deg` to a file of layout 1 or 2, whose runs were all head-on (0).
-    fn add_angle_column(&mut self) -> Result<()> {
-        if ![
-            schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
-            schema::SCHEMA_WITHOUT_ANGLE,
-        ]
-        .contains(&self.layout)
-        {
+    /// Adds the `runs` columns that a file of an earlier layout lacks
+    /// ([`schema::ADDED_RUN_COLUMNS`]); a file of layout 2 or 3 is then of this layout (one of
+    /// layout 1 still lacks the breaks' initial midpoints).
+    fn add_missing_columns(&mut self) -> Result<()> {
+        if self.layout == 0 || self.layout == schema::SCHEMA_VERSION {
             return Ok(());
         }
-        let has: bool = self
-            .conn
-            .query_row(
-                "SELECT count(*) FROM pragma_table_info('runs') WHERE name = 'angle_deg'",
-                [],
-                |r| r.get::<_, i64>(0),
-            )
-            .at(&self.path)?
-            > 0;
+        let present: Vec<String> = {
+            let mut st = self
+                .conn
+                .prepare("SELECT name FROM pragma_table_info('runs')")
+                .at(&self.path)?;
+            st.query_map([], |r| r.get(0))
+                .at(&self.path)?
+                .collect::<rusqlite::Result<_>>()
+                .at(&self.path)?
+        };
         let tx = self.conn.transaction().at(&self.path)?;
-        if !has {
-            tx.execute_batch(
-                "ALTER TABLE runs ADD COLUMN angle_deg REAL;
-                 UPDATE runs SET angle_deg = 0 WHERE status = 'ok';",
-            )
-            .at(&self.path)?;
+        for &name in schema::ADDED_RUN_COLUMNS {
+            if present.iter().any(|p| p == name) {
+                continue;
+            }
+            let sql = schema::RUN_COLUMNS
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, t)| *t)
+                .expect("an added column is a run column");
+            tx.execute_batch(&format!("ALTER TABLE runs ADD COLUMN {name} {sql};"))
+                .at(&self.path)?;
+            if name == "angle_deg" {
+                tx.execute_batch("UPDATE runs SET angle_deg = 0 WHERE status = 'ok';")
+                    .at(&self.path)?;
+            }
         }
-        if self.layout == schema::SCHEMA_WITHOUT_ANGLE {
+        let upgraded = self.layout != schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS;
+        if upgraded {
             tx.pragma_update(None, "user_version", schema::SCHEMA_VERSION)
                 .at(&self.path)?;
         }
         tx.commit().at(&self.path)?;
-        if self.layout == schema::SCHEMA_WITHOUT_ANGLE {
+        if upgraded {
             self.layout = schema::SCHEMA_VERSION;
         }
         Ok(())
@@ -219,6 +227,7 @@ impl CampaignDb {
             0,
             schema::SCHEMA_WITHOUT_INITIAL_MIDPOINTS,
             schema::SCHEMA_WITHOUT_ANGLE,
+            schema::SCHEMA_WITHOUT_CRUSH,
             schema::SCHEMA_VERSION,
         ]
         .contains(&v)

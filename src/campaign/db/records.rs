@@ -1,4 +1,5 @@
-//! Reading the successful runs back as [`RunRecord`]s for the ensemble analysis.
+//! Reading the successful runs (impacts and crushing tests) back as [`RunRecord`]s for the
+//! ensemble analysis.
 
 use std::path::Path;
 
@@ -6,6 +7,7 @@ use glam::DVec3;
 use rusqlite::params;
 
 use super::{AtPath, CampaignDb};
+use crate::analysis::ensemble::CrushRecord;
 use crate::analysis::{BreakRecord, RunRecord};
 use crate::specimen::BondLabel;
 use crate::{Error, Result};
@@ -19,8 +21,9 @@ pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
     let mut runs = conn
         .prepare(
             "SELECT id, sample, kind, energy_j, realization, seed, mass_kg, n_bonds, \
-             broken_bonds, largest_fragment_mass_fraction, m21 FROM runs WHERE status = 'ok' \
-             ORDER BY sample, energy_j, realization",
+             broken_bonds, largest_fragment_mass_fraction, m21, test, peak_force_n, \
+             displacement_at_peak_m, work_to_peak_j, height_m, end_reason FROM runs \
+             WHERE status = 'ok' ORDER BY sample, energy_j, realization",
         )
         .at(path)?;
     let mut fragments = conn
@@ -56,6 +59,17 @@ pub fn load_records(db_path: &Path) -> Result<Vec<RunRecord>> {
                     m21: real(r, 10)?,
                     fragment_mass_fractions: Vec::new(),
                     breaks: Vec::new(),
+                    crush: if r.get::<_, String>(11)? == "crush" {
+                        Some(CrushRecord {
+                            peak_force_n: real(r, 12)?,
+                            displacement_at_peak_m: real(r, 13)?,
+                            work_to_peak_j: real(r, 14)?,
+                            height_m: real(r, 15)?,
+                            end_reason: r.get::<_, Option<String>>(16)?.unwrap_or_default(),
+                        })
+                    } else {
+                        None
+                    },
                 },
             ))
         })

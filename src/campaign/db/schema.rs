@@ -9,6 +9,9 @@
 //!   UNIQUE together), `kind`, `seed`, `run_index`, `status` (`ok` or `failed`), `error`, and
 //!   every `summary.json` field (NULL for a failed run); `sample_source` is summary's `sample`,
 //!   the `wall_*_s` columns are its `stage_wall_s` and `neighbor_rebuilds` its `rebuilds`.
+//!   `test` is `impact` or `crush`. A crushing test has `energy_j` 0 and NULL `velocity_m_s`
+//!   and `angle_deg`, and fills `speed_m_s`, `height_m`, `peak_force_n`,
+//!   `displacement_at_peak_m`, `work_to_peak_j` and `work_total_j` (NULL for an impact).
 //! - `fragments`: `run_id`, `rank` (0 = largest), `n_particles`, `mass_kg`, `mass_fraction`.
 //! - `breaks`: `run_id`, `seq` (order of breaking), `time_s`, `x, y, z` (bond midpoint at the
 //!   break, m), `nx, ny, nz` (unit chord i -> j), `label`, `mode` (`axial` or `bending`), `bond`
@@ -17,15 +20,20 @@
 //!
 //! SQLite stores NaN as NULL; readers map NULL reals back to NaN. Layout 1 had no `x0, y0, z0`:
 //! such a database is read (its breaks without initial midpoints) but neither resumed nor
-//! merged. Layouts 1 and 2 had no `runs.angle_deg`; every run of theirs was head-on, and the
-//! column is added with 0 when such a file is opened (a layout 2 file is then layout 3).
+//! merged. Layouts 1 and 2 had no `runs.angle_deg`, layouts 1 to 3 no crushing tests; a file
+//! of those layouts gains the columns it lacks when opened ([`ADDED_RUN_COLUMNS`]), and a file
+//! of layout 2 or 3 is then of this layout.
 
 use rusqlite::types::Value;
 
-use crate::campaign::runner::FinishedRun;
+use crate::campaign::runner::{FinishedRun, RunSummary};
 
 /// Version of this layout, kept in SQLite's `user_version`.
-pub const SCHEMA_VERSION: i64 = 3;
+pub const SCHEMA_VERSION: i64 = 4;
+
+/// The layout before `runs` held the crushing tests' columns; opened, it becomes
+/// [`SCHEMA_VERSION`].
+pub const SCHEMA_WITHOUT_CRUSH: i64 = 3;
 
 /// The layout before `runs` held `angle_deg`; opened, it becomes [`SCHEMA_VERSION`].
 pub const SCHEMA_WITHOUT_ANGLE: i64 = 2;
@@ -73,6 +81,30 @@ pub const RUN_COLUMNS: &[(&str, &str)] = &[
     ("wall_breaks_s", "REAL"),
     ("neighbor_rebuilds", "INTEGER"),
     ("angle_deg", "REAL"),
+    (
+        "test",
+        "TEXT NOT NULL DEFAULT 'impact' CHECK (test IN ('impact', 'crush'))",
+    ),
+    ("speed_m_s", "REAL"),
+    ("height_m", "REAL"),
+    ("peak_force_n", "REAL"),
+    ("displacement_at_peak_m", "REAL"),
+    ("work_to_peak_j", "REAL"),
+    ("work_total_j", "REAL"),
+];
+
+/// The columns of `runs` that later layouts added: a file of an earlier layout gains those it
+/// lacks when opened (`angle_deg`, of layout 3, with 0 for its successful runs, which were all
+/// head-on; `test`, of layout 4, with `impact`; the crushing test's columns empty).
+pub const ADDED_RUN_COLUMNS: &[&str] = &[
+    "angle_deg",
+    "test",
+    "speed_m_s",
+    "height_m",
+    "peak_force_n",
+    "displacement_at_peak_m",
+    "work_to_peak_j",
+    "work_total_j",
 ];
 
 /// The statements that create the tables (idempotent).
@@ -144,76 +176,60 @@ pub fn run_column_list() -> String {
         .join(", ")
 }
 
-fn int(v: impl TryInto<i64>) -> Value {
-    v.try_into().map_or(Value::Null, Value::Integer)
-}
-
-fn real(v: f64) -> Value {
-    Value::Real(v)
-}
-
-fn opt_real(v: Option<f64>) -> Value {
-    v.map_or(Value::Null, Value::Real)
-}
-
-fn text(v: &str) -> Value {
-    Value::Text(v.to_string())
-}
-
-/// The values of [`RUN_COLUMNS`] for `run`.
+/// The values of [`RUN_COLUMNS`] for `run`: the key, status and test from the run, every other
+/// column from the `summary.json` field of its name (`sample_source` from `sample`, the
+/// `wall_*_s` stages and `neighbor_rebuilds` from `stage_wall_s`); NULL where the summary has
+/// no such field (a crushing test's velocity, an impact's peak force) or the run failed.
 pub fn run_values(run: &FinishedRun) -> Vec<Value> {
-    let mut v = vec![
-        text(&run.sample),
-        text(&run.kind),
-        real(run.energy_j),
-        int(run.realization),
-        int(run.seed),
-        int(run.run_index),
-    ];
-    match &run.result {
-        Err(error) => {
-            v.extend([text("failed"), text(error)]);
-            v.resize(RUN_COLUMNS.len(), Value::Null);
-        }
-        Ok(r) => {
-            let s = &r.summary;
-            let w = &s.stage_wall_s;
-            v.extend([
-                text("ok"),
-                Value::Null,
-                text(&s.sample),
-                int(s.n_particles),
-                int(s.n_bonds),
-                real(s.mass_kg),
-                real(s.velocity_m_s),
-                text(&s.orientation_deg),
-                int(s.broken_bonds),
-                real(s.broken_fraction),
-                int(s.n_fragments),
-                real(s.largest_fragment_mass_fraction),
-                real(s.m21),
-                real(s.time_step_s),
-                int(s.steps),
-                real(s.simulated_time_s),
-                opt_real(s.first_contact_s),
-                opt_real(s.last_break_s),
-                text(&s.end_reason),
-                real(s.energy_balance_error),
-                real(s.damping_loss_j),
-                real(s.fracture_loss_j),
-                text(&s.version),
-                real(s.wall_time_s),
-                real(w.integrate),
-                real(w.neighbors),
-                real(w.bonds),
-                real(w.contacts),
-                real(w.gather),
-                real(w.breaks),
-                int(w.rebuilds),
-                real(s.angle_deg),
-            ]);
-        }
-    }
-    debug_assert_eq!(v.len(), RUN_COLUMNS.len());
-    v
+    let summary = run.result.as_ref().ok().map(|r| match &r.summary {
+        RunSummary::Impact(s) => serde_json::to_value(s),
+        RunSummary::Crush(s) => serde_json::to_value(s),
+    });
+    let summary = summary.map(|s| s.expect("a summary always serialises"));
+    RUN_COLUMNS
+        .iter()
+        .map(|&(name, sql)| match name {
+            "sample" => Value::Text(run.sample.clone()),
+            "kind" => Value::Text(run.kind.clone()),
+            "energy_j" => Value::Real(run.energy_j),
+            "realization" => Value::Integer(run.realization.into()),
+            "seed" => i64::try_from(run.seed).map_or(Value::Null, Value::Integer),
+            "run_index" => run.run_index.try_into().map_or(Value::Null, Value::Integer),
+            "status" => Value::Text(if run.result.is_ok() { "ok" } else { "failed" }.into()),
+            "error" => run
+                .result
+                .as_ref()
+                .err()
+                .map_or(Value::Null, |e| Value::Text(e.clone())),
+            "test" => Value::Text(run.test.as_str().into()),
+            _ => summary
+                .as_ref()
+                .map_or(Value::Null, |s| summary_field(s, name, sql)),
+        })
+        .collect()
+}
+
+/// The summary field behind column `name`, as the column's SQL type.
+fn summary_field(summary: &serde_json::Value, name: &str, sql: &str) -> Value {
+    let stages = &summary["stage_wall_s"];
+    let field = match name {
+        "sample_source" => &summary["sample"],
+        "neighbor_rebuilds" => &stages["rebuilds"],
+        "wall_time_s" => &summary["wall_time_s"],
+        _ => match name
+            .strip_prefix("wall_")
+            .and_then(|n| n.strip_suffix("_s"))
+        {
+            Some(stage) => &stages[stage],
+            None => &summary[name],
+        },
+    };
+    let value = if sql.starts_with("INTEGER") {
+        field.as_i64().map(Value::Integer)
+    } else if sql.starts_with("REAL") {
+        field.as_f64().map(Value::Real)
+    } else {
+        field.as_str().map(|t| Value::Text(t.to_string()))
+    };
+    value.unwrap_or(Value::Null)
 }

@@ -5,8 +5,9 @@ use std::path::Path;
 use glam::DVec3;
 use rusqlite::Connection;
 
-use super::{CampaignDb, CampaignRow, DB_FILE, merge};
-use crate::campaign::runner::{FinishedRun, FragmentRow, RunResults};
+use super::{CampaignDb, CampaignRow, DB_FILE, merge, schema};
+use crate::campaign::runner::{FinishedRun, FragmentRow, RunResults, RunSummary};
+use crate::campaign::spec::Test;
 use crate::dem::laws::beam::BreakMode;
 use crate::dem::{BreakEvent, StageTimes};
 use crate::impact::Summary;
@@ -59,13 +60,14 @@ pub(super) fn run(realization: u32, ok: bool) -> FinishedRun {
     FinishedRun {
         sample: "s".into(),
         kind: "folder".into(),
+        test: Test::Impact,
         energy_j: 2.0,
         realization,
         seed: 10 + u64::from(realization),
         run_index: realization as usize,
         result: if ok {
             Ok(RunResults {
-                summary: summary(2.0, 10 + u64::from(realization)),
+                summary: RunSummary::Impact(summary(2.0, 10 + u64::from(realization))),
                 fragments: vec![FragmentRow {
                     n_particles: 2,
                     mass_kg: 1e-6,
@@ -170,33 +172,47 @@ fn an_unknown_layout_is_refused_by_name() {
 }
 
 #[test]
-fn a_layout_2_database_gains_head_on_angles() {
-    // Layout 2 had no runs.angle_deg: opened, its ok runs read 0 (every run then was
-    // head-on), its failed ones NULL, and the file is layout 3.
-    let tmp = tempfile::tempdir().unwrap();
-    shard(tmp.path(), &[run(0, true), run(1, false)]);
-    let path = tmp.path().join(DB_FILE);
-    Connection::open(&path)
-        .unwrap()
-        .execute_batch(
-            "UPDATE runs SET angle_deg = 30; ALTER TABLE runs DROP COLUMN angle_deg; \
-             PRAGMA user_version = 2;",
-        )
-        .unwrap();
-    let db = CampaignDb::open(&path).unwrap();
-    let angles: Vec<Option<f64>> = db
-        .conn
-        .prepare("SELECT angle_deg FROM runs ORDER BY realization")
-        .unwrap()
-        .query_map([], |r| r.get(0))
-        .unwrap()
-        .map(|a| a.unwrap())
-        .collect();
-    assert_eq!(angles, vec![Some(0.0), None]);
-    let layout: i64 = db
-        .conn
-        .pragma_query_value(None, "user_version", |r| r.get(0))
-        .unwrap();
-    assert_eq!(layout, 3);
-    assert!(db.has_initial_midpoints());
+fn an_older_database_gains_head_on_angles_and_impact_tests() {
+    // Layout 2 had no runs.angle_deg, layout 3 no crushing tests: opened, the ok runs of a
+    // layout 2 file read angle 0 (every run then was head-on), its failed ones NULL, every run
+    // is an impact with no peak force, and the file is of this layout.
+    for (layout, dropped) in [
+        (2, schema::ADDED_RUN_COLUMNS),
+        (3, &schema::ADDED_RUN_COLUMNS[1..]),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        shard(tmp.path(), &[run(0, true), run(1, false)]);
+        let path = tmp.path().join(DB_FILE);
+        let drop: String = dropped
+            .iter()
+            .map(|c| format!("ALTER TABLE runs DROP COLUMN {c}; "))
+            .collect();
+        Connection::open(&path)
+            .unwrap()
+            .execute_batch(&format!("{drop}PRAGMA user_version = {layout};"))
+            .unwrap();
+        let db = CampaignDb::open(&path).unwrap();
+        let rows: Vec<(Option<f64>, String, Option<f64>)> = db
+            .conn
+            .prepare("SELECT angle_deg, test, peak_force_n FROM runs ORDER BY realization")
+            .unwrap()
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+            .unwrap()
+            .map(|a| a.unwrap())
+            .collect();
+        assert_eq!(
+            rows,
+            vec![
+                (Some(0.0), "impact".to_string(), None),
+                (None, "impact".to_string(), None)
+            ],
+            "layout {layout}"
+        );
+        let now: i64 = db
+            .conn
+            .pragma_query_value(None, "user_version", |r| r.get(0))
+            .unwrap();
+        assert_eq!(now, schema::SCHEMA_VERSION);
+        assert!(db.has_initial_midpoints());
+    }
 }

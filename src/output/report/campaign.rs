@@ -1,5 +1,5 @@
-//! The report of a campaign folder: a headline table of K_c per sample with its uncertainty,
-//! the analysis' figures in the paper's order with captions, its notes, and its CSV tables,
+//! The report of a campaign folder: a headline table of K_c per sample with its uncertainty (and
+//! of the breakage force's Weibull fit per sample of crushing tests), the analysis' figures in the paper's order with captions, its notes, and its CSV tables,
 //! `analysis.json` and the parameters collapsed.
 
 use std::path::{Path, PathBuf};
@@ -9,11 +9,11 @@ use serde_json::Value;
 use super::format::{int, sig, trimmed};
 use super::page::{Page, escape};
 use super::{list, read, rel};
-use crate::analysis::figures::{CRACK_PLANES, FIG3, FIG5, FIG6, FIG7, FIG8, pm};
+use crate::analysis::figures::{BREAKAGE_FORCE, CRACK_PLANES, FIG3, FIG5, FIG6, FIG7, FIG8, pm};
 use crate::{Error, Result};
 
 /// The analysis' figures in reading order, with their captions.
-const CAPTIONS: [(&str, &str); 6] = [
+const CAPTIONS: [(&str, &str); 7] = [
     (
         FIG3,
         "The mean largest fragment &lt;m<sub>1st</sub>&gt;/M (left) and &lt;m<sub>21</sub>&gt; \
@@ -43,6 +43,12 @@ const CAPTIONS: [(&str, &str); 6] = [
     (
         CRACK_PLANES,
         "The crack-plane classes of the broken bonds (meridional, azimuthal, other) against K.",
+    ),
+    (
+        BREAKAGE_FORCE,
+        "The Weibull plot of the crushing tests' breakage forces: each breakage at its median \
+         rank P, with the maximum-likelihood Weibull law, a straight line of slope m; a test \
+         that did not break is a cross at its peak force (censored in the fit).",
     ),
 ];
 
@@ -79,14 +85,29 @@ pub(super) fn write(dir: &Path, page: &mut Page) -> Result<()> {
             .iter()
             .filter_map(|s| s.get("runs").and_then(Value::as_u64))
             .sum();
+        let (crushed, impacts): (Vec<Value>, Vec<Value>) = samples
+            .into_iter()
+            .partition(|s| s.get("strength").is_some_and(|v| !v.is_null()));
+        let n = impacts.len() + crushed.len();
         page.html(&format!(
-            "<p class=\"headline\">{} sample{}, {} runs. The critical energy K<sub>c</sub> of \
-             each, where the mean largest fragment falls fastest with K:</p>",
-            samples.len(),
-            if samples.len() == 1 { "" } else { "s" },
+            "<p class=\"headline\">{n} sample{}, {} runs.</p>",
+            if n == 1 { "" } else { "s" },
             int(runs)
         ));
-        kc_table(&samples, page);
+        if !impacts.is_empty() {
+            page.html(
+                "<p>The critical energy K<sub>c</sub> of each sample fired at the plate, where \
+                 the mean largest fragment falls fastest with K:</p>",
+            );
+            kc_table(&impacts, page);
+        }
+        if !crushed.is_empty() {
+            page.html(
+                "<p>The breakage force of each sample crushed between the platens, with its \
+                 Weibull fit over the tests:</p>",
+            );
+            strength_table(&crushed, page);
+        }
     }
 
     page.section("Figures");
@@ -248,5 +269,68 @@ fn kc_table(samples: &[Value], page: &mut Page) {
     page.note(
         "The uncertainty of K_c is the larger of the bootstrap standard deviation over \
          realizations and the spacing of the energy grid around the steepest descent.",
+    );
+}
+
+/// One row per sample of crushing tests: its tests, breakages, mean breakage force, the Weibull
+/// fit and the strength scale.
+fn strength_table(samples: &[Value], page: &mut Page) {
+    let text = |s: &Value, k: &str| s.get(k).and_then(Value::as_str).map(escape);
+    let mut rows = Vec::new();
+    for s in samples {
+        let st = &s["strength"];
+        let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64);
+        let count = |k: &str| st.get(k).and_then(Value::as_u64).map_or("n/a".into(), int);
+        let mean = match (num(st, "mean_force_n"), num(st, "sd_force_n")) {
+            (Some(m), Some(sd)) => format!("{} (sd {})", sig(m, 4), sig(sd, 2)),
+            (Some(m), None) => sig(m, 4),
+            _ => "n/a".into(),
+        };
+        let w = &st["weibull"];
+        let (modulus, scale) = match (
+            num(w, "modulus"),
+            num(w, "modulus_se"),
+            num(w, "scale_n"),
+            num(w, "scale_se_n"),
+        ) {
+            (Some(m), Some(m_se), Some(f), Some(f_se)) => (
+                format!("<b>{}</b>", pm(m, m_se)),
+                format!("<b>{}</b>", pm(f, f_se)),
+            ),
+            _ => {
+                let why = w.get("reason").and_then(Value::as_str).map(escape);
+                (format!("no fit: {}", why.unwrap_or_default()), "n/a".into())
+            }
+        };
+        let sigma = num(st, "strength_scale_pa").map_or("n/a".into(), |p| sig(p * 1e-6, 3));
+        rows.push(vec![
+            text(s, "sample").unwrap_or_default(),
+            text(s, "kind").unwrap_or_default(),
+            count("tests"),
+            format!("{}, {}", count("breakages"), count("censored")),
+            mean,
+            modulus,
+            scale,
+            sigma,
+        ]);
+    }
+    page.table(
+        &[
+            "Sample",
+            "Kind",
+            "Tests",
+            "Broke, censored",
+            "Mean breakage force (N)",
+            "Weibull modulus m",
+            "F<sub>0</sub> (N)",
+            "Strength 2.8 F<sub>0</sub> / (π d<sup>2</sup>) (MPa)",
+        ],
+        &rows,
+        &[2, 4, 5, 6, 7],
+    );
+    page.note(
+        "A test that did not break (the sample gave way whole, or the platen reached its maximum \
+         travel) enters the maximum-likelihood fit as censored at its peak force: its strength \
+         is only known to exceed it.",
     );
 }
