@@ -1598,12 +1598,13 @@ fn oblique_bounce(static_friction: bool) {
         rigid * (1.0 - xi_max / R)
     );
     assert!(out.y.abs() < 1e-15 && spin.x.abs() < 1e-9 && spin.z.abs() < 1e-9);
-    // The loss to friction, about 0.17 of the energy, is booked at the half-step velocities,
-    // to first order in dt / t_c (2e-3): the balance closes to 0.17 x 2e-3 (8.5e-5 observed),
-    // where friction left out of the ledger would leave 0.17.
+    // The loss to friction, about 0.17 of the energy, is booked at the full-step velocities,
+    // the work the force does on the element over the half-steps either side: the balance
+    // closes to 2e-8 (second order in dt / t_c = 2e-3). Booked at the half-step velocities it
+    // would be off to first order, 0.17 x 2e-3; left out of the ledger, by 0.17.
     let th = sim.thermo();
     let error = relative(th.total, e0);
-    assert!(error < 3.4e-4, "energy {e0} -> {} ({error:e})", th.total);
+    assert!(error < 1e-6, "energy {e0} -> {} ({error:e})", th.total);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1668,6 +1669,53 @@ fn element_between_platens_follows_hertz() {
         k * (0.5 * d).powf(1.5)
     );
     assert!(checked >= 90, "{checked} rows checked");
+}
+
+#[test]
+fn friction_that_stops_a_squeezed_element_is_booked_as_the_energy_it_takes() {
+    // One element pressed between the platens to some 10 N, then thrown sideways at 150 m/s,
+    // as a tip element that comes loose is: static friction mu F_n at both contacts (their
+    // torques cancel) slows it by about 1 m/s a step until it sticks, after some 150 steps,
+    // and it then rings on the two springs. The ledger must book the kinetic energy the slip
+    // takes: booked at the half-step velocities alone, the loss would count
+    // (2 mu F_n)^2 dt^2 / (2 m) too much a step, and the balance is off by 4.1e-2 of the
+    // energy. Booked at the full-step velocities it is off by 1.2e-3, first order in dt as the
+    // spring's work is (static_friction's module doc): 6.1e-4 and 3.0e-4 at dt / 2 and dt / 4.
+    let mut p = Params::default();
+    p.plate.static_friction = true;
+    let sample = particles(&[DVec3::new(0.0, 0.0, R)]);
+    let mut sim = Simulation::new(&sample, &p, 1).unwrap();
+    sim.press(2.0 * R, -0.05).unwrap();
+    while 2.0 * R - sim.platen_height().unwrap() < 9e-5 {
+        sim.step(BondEnergy::Skip);
+    }
+    sim.press(sim.platen_height().unwrap(), 0.0).unwrap();
+    for _ in 0..2000 {
+        sim.step(BondEnergy::Skip);
+    }
+    let squeeze = sim.ledger.platen_force;
+    assert!(squeeze > 5.0, "{squeeze} N");
+    sim.particles.v[0].x = 150.0;
+    let start = sim.thermo();
+    let kinetic = start.kinetic;
+    for _ in 0..400 {
+        sim.step(BondEnergy::Skip);
+    }
+    let end = sim.thermo();
+    let lost = end.ledger.damping_loss - start.ledger.damping_loss;
+    assert!(
+        lost > 0.5 * kinetic,
+        "{lost:e} J of {kinetic:e} J lost: it did not slip"
+    );
+    let error = (end.total - start.total).abs() / kinetic;
+    eprintln!(
+        "squeezed element: {squeeze:.3} N, {kinetic:e} J, {lost:e} J lost, the balance off by \
+         {error:e} of it"
+    );
+    assert!(
+        error < 2e-3,
+        "the balance is off by {error:e} of the kinetic energy"
+    );
 }
 
 /// An hcp ball of `radius` resting on the plate: its lowest surface at z = 0.

@@ -83,6 +83,9 @@ pub struct ContactResponse {
     pub dissipation: f64,
     /// Magnitude of the normal force, N.
     pub normal_force: f64,
+    /// The part of `force_j` whose power is booked as `dissipation` (damping and friction):
+    /// all of it but the elastic normal force, N.
+    pub dissipative_force_j: DVec3,
 }
 
 /// The contact force between two overlapping spheres; `None` when they do not overlap.
@@ -117,13 +120,15 @@ pub fn contact_response(
     c: &ContactCoefficients,
 ) -> ContactResponse {
     let t = contact_law(n.into(), xi, r_eff, v_rel.into(), arm_i, arm_j, c);
+    let force_j: DVec3 = t.force_j.into();
     ContactResponse {
-        force_j: t.force_j.into(),
+        force_j,
         torque_i: t.torque_i.into(),
         torque_j: t.torque_j.into(),
         energy: t.energy,
         dissipation: t.dissipation,
         normal_force: t.normal_force,
+        dissipative_force_j: force_j - t.elastic * n,
     }
 }
 
@@ -142,6 +147,8 @@ pub struct ContactTerms<T> {
     pub dissipation: T,
     /// Normal force magnitude.
     pub normal_force: T,
+    /// Its elastic part, the Hertz force.
+    pub elastic: T,
 }
 
 /// The contact law of the module doc for an overlap `xi` > 0, for one pair or four in lanes.
@@ -195,6 +202,7 @@ pub fn contact_law<T: Real>(
         energy: T::splat(0.4) * elastic * xi,
         dissipation: coef.mul_add(speed2, -(damping_n * v_n)),
         normal_force: normal,
+        elastic,
     }
 }
 

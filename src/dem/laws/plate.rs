@@ -65,6 +65,7 @@ fn flat_contact(
         c.friction,
     );
     r.force_j += stick.force;
+    r.dissipative_force_j += stick.force;
     r.torque_j += (-arm * n).cross(stick.force);
     r.energy += stick.energy;
     r.dissipation += stick.dissipation;

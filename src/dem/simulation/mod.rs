@@ -527,7 +527,10 @@ impl Simulation {
         self.ledger.plate_contacts = plate.contacts;
         self.ledger.plate_overlap = plate.overlap;
         self.ledger.particle_contacts = bonded.contacts + free.contacts;
-        // Damping and friction dissipate at the half-step velocities over the step dt.
+        // Damping and friction dissipate over the step dt: a pair contact's power at the
+        // half-step velocities, a surface's at the full-step ones (`gather_and_kick`). A pair's
+        // booking is off by D . F dt^2 / (2 m) a step, which matters only where a contact
+        // takes a large fraction of an element's speed in one step.
         self.ledger.damping_loss +=
             (bonded.dissipation + free.dissipation + plate.dissipation) * dt;
     }

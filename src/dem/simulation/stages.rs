@@ -358,9 +358,14 @@ impl Simulation {
                             }
                             None => (None, None),
                         };
+                        // The dissipative forces of the surfaces and their torques, whose power
+                        // is booked at the full-step velocity (see below).
+                        let (mut fd, mut td) = (DVec3::ZERO, DVec3::ZERO);
                         if let Some(r) = lower.contact(&body, plate, lower_spring) {
                             fa += r.force_j;
                             ta += r.torque_j;
+                            fd += r.dissipative_force_j;
+                            td += r.torque_j;
                             energy += r.energy;
                             power += r.dissipation;
                             force += r.normal_force;
@@ -372,6 +377,8 @@ impl Simulation {
                         {
                             fa += r.force_j;
                             ta += r.torque_j;
+                            fd += r.dissipative_force_j;
+                            td += r.torque_j;
                             energy += r.energy;
                             power += r.dissipation;
                             upper_force += r.normal_force;
@@ -379,6 +386,15 @@ impl Simulation {
                             count += 1;
                             overlap = overlap.max(up.overlap(body.x, body.r) / body.r);
                         }
+                        // A force F_n kicks the particle over the half-steps on both sides of
+                        // t_n, so its work is F_n . v_n dt with v_n = v_(n-1/2) + F dt / (2 m):
+                        // booked at the half-step velocity alone, a friction that decelerates
+                        // an element by a large fraction of its speed a step (squeezed between
+                        // a platen and the ball) would count |F|^2 dt^2 / (2 m) too much loss
+                        // every step. The contact point's velocity moves by the half kick of
+                        // the total force and torque; the surfaces' torques are their
+                        // dissipative forces' (about the contact point's arm).
+                        power -= (fd.dot(fa) * inv_mass[a] + td.dot(ta) * inv_inertia[a]) * half_dt;
                         f[k] = fa;
                         t[k] = ta;
                         if kick {
