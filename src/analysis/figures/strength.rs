@@ -1,7 +1,7 @@
 //! The Weibull plot of the crushing tests' breakage forces: ln(-ln(1 - P)) against the force,
 //! with the fitted law m ln(F / F_0). The force axis is linear: the forces of one batch span far
 //! less than a decade, where a logarithmic axis has no ticks to read. Each breakage sits at its
-//! plotting position; a test that did not break is a cross on the lower edge at its peak.
+//! plotting position; a test that did not break is a cross on the upper edge at its peak.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -80,17 +80,17 @@ pub(super) fn weibull_plot<DB: DrawingBackend>(
         let label = format!("{}: {} of {} broke", s.sample, st.breakages, st.tests);
         draw_markers(&mut chart, &points, &s.kind, color.filled(), &label)?;
         if let Some(w) = st.weibull.ok() {
-            // ln(-ln(1 - P)) = m ln(F / F_0): a curve on the linear force axis.
-            let (a, b) = (x_range.start.max(1e-3 * x_range.end), x_range.end);
+            // ln(-ln(1 - P)) = m ln(F / F_0): a curve on the linear force axis, between the
+            // forces where it leaves the frame, F = F_0 exp(y / m).
+            let at = |y: f64| w.scale_n * (y / w.modulus).exp();
+            let a = at(y_range.start).max(x_range.start);
+            let b = at(y_range.end).min(x_range.end);
             let curve = (0..=100).map(|k| {
                 let f = a + (b - a) * f64::from(k) / 100.0;
                 (f, w.modulus * (f / w.scale_n).ln())
             });
             chart
-                .draw_series(LineSeries::new(
-                    curve.filter(|p| p.1 >= y_range.start),
-                    color.stroke_width(2),
-                ))
+                .draw_series(LineSeries::new(curve, color.stroke_width(2)))
                 .map_err(err)?
                 .label(format!(
                     "m = {}, F_0 = {} N",
@@ -106,7 +106,8 @@ pub(super) fn weibull_plot<DB: DrawingBackend>(
             .map(|f| f.peak_force_n)
             .collect();
         if !censored.is_empty() {
-            let y = y_range.start + 0.03 * (y_range.end - y_range.start);
+            // On the upper edge: the strongest tests, right of the highest breakages.
+            let y = y_range.end - 0.03 * (y_range.end - y_range.start);
             chart
                 .draw_series(
                     censored
