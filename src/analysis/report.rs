@@ -215,6 +215,13 @@ pub fn analyze_sample(group: &SampleGroup, notes: &mut Vec<String>) -> SampleAna
                 "{name}: Weibull fit of the breakage force failed: {reason}"
             ));
         }
+        if strength.unusable > 0 {
+            notes.push(format!(
+                "{name}: {} crushing tests left out: their peak force is not a finite positive \
+                 number",
+                strength.unusable
+            ));
+        }
         if strength.censored > 0 {
             notes.push(format!(
                 "{name}: {} of {} crushing tests did not break (gave way or reached the maximum \

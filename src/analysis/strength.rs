@@ -31,7 +31,7 @@
 
 use serde::Serialize;
 
-use super::ensemble::RunRecord;
+use super::ensemble::{CrushRecord, RunRecord};
 use super::fits::{FitOutcome, check_determined};
 
 /// The `end_reason` of a test that broke.
@@ -80,6 +80,8 @@ pub struct WeibullFit {
 pub struct StrengthAnalysis {
     /// Tests analysed.
     pub tests: usize,
+    /// Tests left out: their peak force is not a finite positive number.
+    pub unusable: usize,
     /// Tests that broke.
     pub breakages: usize,
     /// Tests censored at their peak (no breakage).
@@ -104,15 +106,19 @@ pub struct StrengthAnalysis {
 
 /// The strength analysis of a sample's crushing tests; `None` if no record is a crushing test.
 pub fn strength(records: &[&RunRecord]) -> Option<StrengthAnalysis> {
-    let mut tests: Vec<(&RunRecord, f64, bool)> = records
+    let crushed: Vec<(&RunRecord, &CrushRecord)> = records
         .iter()
         .filter_map(|r| r.crush.as_ref().map(|c| (*r, c)))
-        .filter(|(_, c)| c.peak_force_n.is_finite() && c.peak_force_n > 0.0)
-        .map(|(r, c)| (r, c.peak_force_n, c.end_reason != BROKE))
         .collect();
-    if tests.is_empty() {
+    if crushed.is_empty() {
         return None;
     }
+    let mut tests: Vec<(&RunRecord, f64, bool)> = crushed
+        .iter()
+        .filter(|(_, c)| c.peak_force_n.is_finite() && c.peak_force_n > 0.0)
+        .map(|(r, c)| (*r, c.peak_force_n, c.end_reason != BROKE))
+        .collect();
+    let unusable = crushed.len() - tests.len();
     // Breakages before censored tests of the same force, as the adjusted ranks assume.
     tests.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
     let peaks: Vec<(f64, bool)> = tests.iter().map(|t| (t.1, t.2)).collect();
@@ -161,6 +167,7 @@ pub fn strength(records: &[&RunRecord]) -> Option<StrengthAnalysis> {
         .filter(|_| diameter_m.is_finite())
         .map(|w| 2.8 * w.scale_n / (std::f64::consts::PI * diameter_m * diameter_m));
     Some(StrengthAnalysis {
+        unusable,
         tests: forces.len(),
         breakages: broke.len(),
         censored: forces.len() - broke.len(),
@@ -218,9 +225,10 @@ pub fn fit_weibull(tests: &[(f64, bool)]) -> FitOutcome<WeibullFit> {
             broke.len()
         ));
     }
-    // Forces over the largest breakage force, so that x^m stays finite at large m.
-    let ln_x: Vec<f64> = tests.iter().map(|t| (t.0 / hi).ln()).collect();
-    let sum_ln_broke: f64 = broke.iter().map(|x| (x / hi).ln()).sum();
+    // Forces over the largest peak, censored ones included, so that x^m <= 1 at any m.
+    let top = tests.iter().map(|t| t.0).fold(hi, f64::max);
+    let ln_x: Vec<f64> = tests.iter().map(|t| (t.0 / top).ln()).collect();
+    let sum_ln_broke: f64 = broke.iter().map(|x| (x / top).ln()).sum();
     let score = |m: f64| {
         let (mut s0, mut s1) = (0.0, 0.0);
         for &l in &ln_x {
@@ -250,7 +258,7 @@ pub fn fit_weibull(tests: &[(f64, bool)]) -> FitOutcome<WeibullFit> {
     }
     let m = (0.5 * (a + b)).exp();
     let s0: f64 = ln_x.iter().map(|l| (m * l).exp()).sum();
-    let u = (s0 / r).ln() / m + hi.ln();
+    let u = (s0 / r).ln() / m + top.ln();
     let (mut szl, mut szl2) = (0.0, 0.0);
     for t in tests {
         let l = t.0.ln() - u;

@@ -84,7 +84,7 @@ pub fn write_figures(
 ) -> Vec<String> {
     register_font();
     let mut files = Vec::new();
-    let impacts = samples.iter().any(|s| s.strength.is_none());
+    let impacts = samples.is_empty() || samples.iter().any(|s| s.strength.is_none());
     let skip = |notes: &mut Vec<String>, stem: &str, why: &str| {
         if impacts || stem == BREAKAGE_FORCE {
             notes.push(format!("figure {stem} skipped: {why}"));

@@ -8,6 +8,7 @@ use rusqlite::Connection;
 use super::{CampaignDb, CampaignRow, DB_FILE, merge, schema};
 use crate::campaign::runner::{FinishedRun, FragmentRow, RunResults, RunSummary};
 use crate::campaign::spec::Test;
+use crate::crush::CrushSummary;
 use crate::dem::laws::beam::BreakMode;
 use crate::dem::{BreakEvent, StageTimes};
 use crate::impact::Summary;
@@ -215,4 +216,99 @@ fn an_older_database_gains_head_on_angles_and_impact_tests() {
         assert_eq!(now, schema::SCHEMA_VERSION);
         assert!(db.has_initial_midpoints());
     }
+}
+
+#[test]
+fn every_column_of_a_run_is_filled_from_its_summary() {
+    // Columns are filled by name from the summary: a misspelt name would be NULL. An impact
+    // fills all but the error and the crushing test's columns; a crushing test all but the
+    // error, the velocity and the angle.
+    let names: Vec<&str> = schema::RUN_COLUMNS.iter().map(|c| c.0).collect();
+    let nulls = |run: &FinishedRun| -> Vec<&str> {
+        schema::run_values(run)
+            .iter()
+            .zip(&names)
+            .filter(|(v, _)| matches!(v, rusqlite::types::Value::Null))
+            .map(|(_, n)| *n)
+            .collect()
+    };
+    let mut impact = summary(2.0, 11);
+    impact.first_contact_s = Some(1e-6);
+    impact.last_break_s = Some(2e-6);
+    impact.m21 = 0.1;
+    let mut r = run(0, true);
+    r.result.as_mut().unwrap().summary = RunSummary::Impact(impact.clone());
+    assert_eq!(
+        nulls(&r),
+        [
+            "error",
+            "speed_m_s",
+            "height_m",
+            "peak_force_n",
+            "displacement_at_peak_m",
+            "work_to_peak_j",
+            "work_total_j"
+        ]
+    );
+    let crush = CrushSummary {
+        test: "crush".into(),
+        sample: impact.sample.clone(),
+        n_particles: 2,
+        n_bonds: 1,
+        mass_kg: 1e-6,
+        height_m: 1e-3,
+        speed_m_s: 0.2,
+        max_displacement_m: 1e-4,
+        stop_force_fraction: 0.2,
+        orientation_deg: "0,0,0".into(),
+        seed: 11,
+        peak_force_n: 50.0,
+        displacement_at_peak_m: 5e-5,
+        work_to_peak_j: 1e-3,
+        work_total_j: 2e-3,
+        final_displacement_m: 6e-5,
+        transit_time_s: 1e-6,
+        loading_to_transit_ratio: 250.0,
+        broken_bonds: 1,
+        broken_fraction: 1.0,
+        n_fragments: 2,
+        largest_fragment_mass_fraction: 0.5,
+        m21: 0.1,
+        time_step_s: 1e-8,
+        steps: 10,
+        simulated_time_s: 1e-7,
+        first_contact_s: Some(1e-8),
+        last_break_s: Some(5e-8),
+        wall_time_s: 0.0,
+        stage_wall_s: StageTimes::default(),
+        end_reason: "force_drop".into(),
+        energy_balance_error: 0.0,
+        damping_loss_j: 0.0,
+        fracture_loss_j: 0.0,
+        version: "test".into(),
+    };
+    r.test = Test::Crush;
+    r.result.as_mut().unwrap().summary = RunSummary::Crush(crush);
+    assert_eq!(nulls(&r), ["error", "velocity_m_s", "angle_deg"]);
+    // A failed run keeps its key, status, error and test.
+    let failed = run(1, false);
+    let filled: Vec<&str> = names
+        .iter()
+        .copied()
+        .filter(|n| !nulls(&failed).contains(n))
+        .collect();
+    assert_eq!(
+        filled,
+        [
+            "sample",
+            "kind",
+            "energy_j",
+            "realization",
+            "seed",
+            "run_index",
+            "status",
+            "error",
+            "test"
+        ]
+    );
 }
