@@ -34,7 +34,7 @@ pub fn plan(c: &Campaign) -> Vec<PlannedRun> {
     for k in order {
         let s = &c.samples[k];
         for &energy_j in &s.energies_j {
-            for realization in 0..s.realizations {
+            for realization in 0..s.realizations_for(energy_j) {
                 runs.push(PlannedRun {
                     index: runs.len(),
                     sample: k,

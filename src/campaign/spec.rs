@@ -19,6 +19,7 @@
 //! name = "xtal"             # optional; default "<kind>-<radius>mm[-seed<sample_seed>]", or
 //!                           # the folder's name; letters, digits, '.', '_', '-'
 //! realizations = 10         # optional per-sample override
+//! realizations_at = { 58 = 6, "62.5" = 6 }  # optional: more (or fewer) at some energies
 //! orientation = "0,30,0"    # optional per-sample override
 //! angle_deg = 30            # optional per-sample override (an oblique impact)
 //! max_time_us = 300         # optional per-sample override
@@ -97,6 +98,7 @@ struct SampleEntry {
     lattice_rotation: Option<String>,
     energies_j: Option<toml::Value>,
     realizations: Option<u32>,
+    realizations_at: Option<toml::Table>,
     orientation: Option<String>,
     angle_deg: Option<f64>,
     max_time_us: Option<f64>,
@@ -186,6 +188,10 @@ pub struct SampleSpec {
     pub energies_j: Vec<f64>,
     /// Realizations per energy.
     pub realizations: u32,
+    /// Energies (J) that have another number of realizations, ascending (left out of the
+    /// fingerprint when empty, so campaigns without it keep theirs).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub realizations_at: Vec<(f64, u32)>,
     /// Orientation "rx,ry,rz" (degrees about fixed axes) applied before impact.
     pub orientation: String,
     /// Angle of the velocity from the plate normal, degrees (0: head-on; left out of the
@@ -203,6 +209,14 @@ pub struct SampleSpec {
 }
 
 impl SampleSpec {
+    /// The realizations at `energy_j`.
+    pub fn realizations_for(&self, energy_j: f64) -> u32 {
+        self.realizations_at
+            .iter()
+            .find(|(e, _)| *e == energy_j)
+            .map_or(self.realizations, |&(_, n)| n)
+    }
+
     /// What this sample's runs are.
     pub fn test(&self) -> Test {
         match self.crush {
@@ -279,7 +293,12 @@ impl Campaign {
     pub fn run_count(&self) -> usize {
         self.samples
             .iter()
-            .map(|s| s.energies_j.len() * s.realizations as usize)
+            .map(|s| {
+                s.energies_j
+                    .iter()
+                    .map(|&e| s.realizations_for(e) as usize)
+                    .sum::<usize>()
+            })
             .sum()
     }
 }
@@ -439,6 +458,36 @@ fn resolve_sample(
             "realizations = {realizations} is invalid: expected 1 to 1000000"
         ));
     }
+    let mut realizations_at = Vec::new();
+    for (key, value) in e.realizations_at.iter().flatten() {
+        if test == Test::Crush {
+            return Err(
+                "`realizations_at` is given with test = \"crush\": a crushing test has \
+                        no energies"
+                    .into(),
+            );
+        }
+        let energy: f64 = key.parse().map_err(|_| {
+            format!("realizations_at: `{key}` is not an energy in J (expected e.g. 58 = 6)")
+        })?;
+        if !energies_j.contains(&energy) {
+            return Err(format!(
+                "realizations_at: {energy} J is not one of the sample's energies_j"
+            ));
+        }
+        let n = value
+            .as_integer()
+            .and_then(|n| u32::try_from(n).ok())
+            .filter(|n| (1..=1_000_000).contains(n))
+            .ok_or_else(|| {
+                format!("realizations_at: {key} = {value} is invalid: expected 1 to 1000000")
+            })?;
+        if realizations_at.iter().any(|(e, _)| *e == energy) {
+            return Err(format!("realizations_at: {energy} J is given twice"));
+        }
+        realizations_at.push((energy, n));
+    }
+    realizations_at.sort_by(|a, b| a.0.total_cmp(&b.0));
     let orientation = e
         .orientation
         .clone()
@@ -476,6 +525,7 @@ fn resolve_sample(
         kind,
         energies_j,
         realizations,
+        realizations_at,
         orientation,
         angle_deg,
         source,
@@ -576,6 +626,30 @@ mod tests {
         // An impact sample writes no crushing keys, so its campaign keeps its fingerprint.
         let impact = parse(&format!("{ONE}energies_j = [1]\n")).unwrap();
         assert!(!impact.to_toml_string().contains("crush"));
+    }
+
+    #[test]
+    fn some_energies_may_have_more_realizations() {
+        let c = parse(&format!(
+            "{ONE}energies_j = [50, 58, 62.5]\nrealizations_at = {{ 58 = 6, \"62.5\" = 4 }}\n"
+        ))
+        .unwrap();
+        let s = &c.samples[0];
+        assert_eq!(s.realizations_at, [(58.0, 6), (62.5, 4)]);
+        assert_eq!([50.0, 58.0, 62.5].map(|e| s.realizations_for(e)), [2, 6, 4]);
+        assert_eq!(c.run_count(), 2 + 6 + 4);
+        let plain = parse(&format!("{ONE}energies_j = [50, 58]\n")).unwrap();
+        assert!(!plain.to_toml_string().contains("realizations_at"));
+        for (extra, needle) in [
+            ("realizations_at = { 59 = 6 }", "59 J is not one of"),
+            ("realizations_at = { x = 6 }", "`x` is not an energy"),
+            ("realizations_at = { 58 = 0 }", "58 = 0 is invalid"),
+        ] {
+            let err = parse(&format!("{ONE}energies_j = [50, 58]\n{extra}\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(needle), "{extra}: {err}");
+        }
     }
 
     #[test]
