@@ -656,6 +656,8 @@ fn damaged_sample_folders_are_rewritten_on_resume() {
         said.contains("was damaged") && said.contains("written again"),
         "{said}"
     );
+    // A damaged sample is made again, not read back.
+    assert!(!said.contains("samples read from"), "{said}");
     assert_eq!(
         std::fs::read(sample.join("particles.csv")).unwrap(),
         particles
@@ -669,9 +671,17 @@ fn damaged_sample_folders_are_rewritten_on_resume() {
     let said = ok(&["campaign", s(&spec), "--out", s(&out)]);
     assert!(said.contains("was damaged"), "{said}");
     assert_eq!(std::fs::read(sample.join("params.toml")).unwrap(), params);
-    // An intact folder is left alone.
+    // An intact folder is left alone, and its samples are read back rather than made again.
     let said = ok(&["campaign", s(&spec), "--out", s(&out)]);
     assert!(!said.contains("damaged"), "{said}");
+    assert!(said.contains("samples read from"), "{said}");
+    // Another campaign in the folder reads none of them, and is refused as before.
+    let other = write(
+        &tmp.path().join("d.toml"),
+        &SMALL.replace("seed = ", "seed = 9"),
+    );
+    let said = fail(&["campaign", s(&other), "--out", s(&out)]);
+    assert!(!said.contains("samples read from"), "{said}");
 }
 
 #[test]

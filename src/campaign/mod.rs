@@ -3,7 +3,8 @@
 //!
 //! The steps, in order:
 //! 1. [`Prepared::load`] reads the campaign file ([`spec`]), its parameters, and makes every
-//!    sample ([`samples`]); anything wrong stops here, before a file is written.
+//!    sample ([`samples`]); anything wrong stops here, before a file is written. Resuming,
+//!    [`Prepared::load_resuming`] reads the samples back from the results folder instead.
 //! 2. [`Prepared::open_results`] creates (or, for the same campaign, reopens) the results
 //!    folder, locked for as long as the campaign holds it ([`ResultsFolder`]):
 //!    `campaign.sqlite` ([`db`]), a copy of the campaign file (`campaign.toml`), the
@@ -59,14 +60,29 @@ pub struct Prepared {
     pub fingerprint: String,
     /// The campaign file's text, as read.
     pub spec_text: String,
+    /// The samples were read from the results folder of this campaign, not made again.
+    pub samples_reused: bool,
 }
 
 impl Prepared {
     /// Reads the campaign file at `path` and makes its samples (step 1).
     pub fn load(path: &Path) -> Result<Self> {
+        Self::load_resuming(path, None)
+    }
+
+    /// [`Self::load`], but where the results folder `out` already holds this campaign (the
+    /// same resolved campaign, and each sample folder's content the stored hash), its samples
+    /// are read from there instead of made again: a paper-size amorphous sample takes minutes
+    /// to make. Anything else (no folder, another campaign, a damaged sample) makes them.
+    pub fn load_resuming(path: &Path, out: Option<&Path>) -> Result<Self> {
         let spec_text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let campaign = Campaign::from_toml_str(&spec_text, path)?;
-        let samples = samples::prepare_all(&campaign, path)?;
+        let stored = out.and_then(|out| stored_samples(&campaign, out));
+        let samples_reused = stored.is_some();
+        let samples = match stored {
+            Some(s) => s,
+            None => samples::prepare_all(&campaign, path)?,
+        };
         let runs = plan::plan(&campaign);
         let fingerprint = fingerprint(&campaign, &samples);
         Ok(Self {
@@ -75,6 +91,7 @@ impl Prepared {
             runs,
             fingerprint,
             spec_text,
+            samples_reused,
         })
     }
 
@@ -229,6 +246,34 @@ pub fn lock_folder(out: &Path) -> Result<File> {
         ))),
         Err(TryLockError::Error(e)) => Err(Error::io(&path, e)),
     }
+}
+
+/// The samples of `campaign` as its results folder `out` stores them, if the folder's database
+/// holds this very campaign and every sample folder reads back to its stored content hash.
+fn stored_samples(campaign: &Campaign, out: &Path) -> Option<Vec<PreparedSample>> {
+    let path = out.join(DB_FILE);
+    if !path.is_file() {
+        return None;
+    }
+    let db = CampaignDb::open(&path).ok()?;
+    if db.campaign().ok()?.spec_toml != campaign.to_toml_string() {
+        return None;
+    }
+    let rows = db::read_samples(&db).ok()?;
+    campaign
+        .samples
+        .iter()
+        .map(|s| {
+            let row = rows.iter().find(|r| r.name == s.name)?;
+            let sample = io::read_sample(&out.join("samples").join(&s.name)).ok()?;
+            let hash = hash::sample_hash(&sample);
+            (hash::hex(hash) == row.content_hash).then(|| PreparedSample {
+                sample,
+                description: row.source.clone(),
+                hash,
+            })
+        })
+        .collect()
 }
 
 fn write_if_missing(path: &Path, text: &str) -> Result<()> {

@@ -82,7 +82,13 @@ pub fn run(a: CampaignArgs, threads: usize) -> anyhow::Result<()> {
     );
     // The folder is checked before the samples are made, which may take minutes.
     shatter::output::folder::check(&out, FolderCommand::Campaign, a.overwrite)?;
-    let prepared = Prepared::load(&spec)?;
+    let prepared = Prepared::load_resuming(&spec, (!a.overwrite).then_some(out.as_path()))?;
+    if prepared.samples_reused {
+        eprintln!(
+            "samples read from {} (this campaign, resumed), not made again",
+            out.join("samples").display()
+        );
+    }
     let folder = prepared
         .open_results(&out, a.overwrite)
         .with_context(|| format!("opening the results folder {}", out.display()))?;

@@ -84,7 +84,8 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-fn read_samples(db: &CampaignDb) -> Result<Vec<SampleRow>> {
+/// The `samples` rows, by name.
+pub(crate) fn read_samples(db: &CampaignDb) -> Result<Vec<SampleRow>> {
     let mut st = db
         .conn
         .prepare(

@@ -20,6 +20,7 @@ use rusqlite::{Connection, OptionalExtension, params, params_from_iter};
 use super::runner::FinishedRun;
 use crate::{Error, Result};
 
+pub(crate) use merge::read_samples;
 pub use merge::{MergeReport, merge};
 pub use records::load_records;
 
