@@ -315,111 +315,114 @@ impl Simulation {
             Some(_) => Either::Left(self.surface_shear.par_chunks_mut(CHUNK).map(Some)),
             None => Either::Right((0..chunks).into_par_iter().map(|_| None)),
         };
-        let parts: Vec<ContactTotals> =
-            p.v.par_chunks_mut(CHUNK)
-                .zip(p.w.par_chunks_mut(CHUNK))
-                .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
-                .zip(springs)
-                .enumerate()
-                .with_max_len(TASK_CHUNKS)
-                .map(|(c, (((v, w), (f, t)), mut shear))| {
-                    let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
-                    let (mut overlap, mut upper_force, mut upper_power): (f64, f64, f64) =
-                        (0.0, 0.0, 0.0);
-                    let mut cover = bond_rows.cursor(c * CHUNK);
-                    for k in 0..v.len() {
-                        let a = c * CHUNK + k;
-                        contact_inc.prefetch(a + PREFETCH_AHEAD, contact_buf);
-                        let (fb, tb) = if let Some(cover) = cover.as_mut() {
-                            cover.sum(a)
-                        } else {
-                            // f and t hold the first-end bond sums of stage 3.
-                            bond_inc.prefetch(a + PREFETCH_AHEAD, bond_buf);
-                            bond_inc.gather(a, bond_buf, (f[k], t[k]))
-                        };
-                        let (fc, tc) = contact_inc.gather(a, contact_buf);
-                        let (mut fa, mut ta) = (fb + fc, tb + tc);
-                        let body = Body {
-                            x: x[a],
-                            v: v[k],
-                            w: w[k],
-                            r: radius[a],
-                        };
-                        let (lower_spring, upper_spring) = match shear.as_deref_mut() {
-                            Some(s) => {
-                                let [lower, upper] = &mut s[k];
-                                let factor = factor.unwrap_or_default();
-                                let spring = |shear| Spring {
-                                    shear,
-                                    factor,
-                                    dt: spring_dt,
-                                };
-                                (Some(spring(lower)), Some(spring(upper)))
-                            }
-                            None => (None, None),
-                        };
-                        // The dissipative forces of the surfaces and their torques, whose power
-                        // is booked at the full-step velocity (see below).
-                        let (mut fd, mut td) = (DVec3::ZERO, DVec3::ZERO);
-                        if let Some(r) = lower.contact(&body, plate, lower_spring) {
-                            fa += r.force_j;
-                            ta += r.torque_j;
-                            fd += r.dissipative_force_j;
-                            td += r.torque_j;
-                            energy += r.energy;
-                            power += r.dissipation;
-                            force += r.normal_force;
-                            count += 1;
-                            overlap = overlap.max(lower.overlap(body.x, body.r) / body.r);
+        let parts: Vec<ContactTotals> = p
+            .v
+            .par_chunks_mut(CHUNK)
+            .zip(p.w.par_chunks_mut(CHUNK))
+            .zip(p.f.par_chunks_mut(CHUNK).zip(p.t.par_chunks_mut(CHUNK)))
+            .zip(springs)
+            .enumerate()
+            .with_max_len(TASK_CHUNKS)
+            .map(|(c, (((v, w), (f, t)), mut shear))| {
+                let (mut energy, mut power, mut force, mut count) = (0.0, 0.0, 0.0, 0);
+                let (mut overlap, mut upper_force, mut upper_power): (f64, f64, f64) =
+                    (0.0, 0.0, 0.0);
+                let mut cover = bond_rows.cursor(c * CHUNK);
+                for k in 0..v.len() {
+                    let a = c * CHUNK + k;
+                    contact_inc.prefetch(a + PREFETCH_AHEAD, contact_buf);
+                    let (fb, tb) = if let Some(cover) = cover.as_mut() {
+                        cover.sum(a)
+                    } else {
+                        // f and t hold the first-end bond sums of stage 3.
+                        bond_inc.prefetch(a + PREFETCH_AHEAD, bond_buf);
+                        bond_inc.gather(a, bond_buf, (f[k], t[k]))
+                    };
+                    let (fc, tc) = contact_inc.gather(a, contact_buf);
+                    let (mut fa, mut ta) = (fb + fc, tb + tc);
+                    let body = Body {
+                        x: x[a],
+                        v: v[k],
+                        w: w[k],
+                        r: radius[a],
+                    };
+                    let (lower_spring, upper_spring) = match shear.as_deref_mut() {
+                        Some(s) => {
+                            let [lower, upper] = &mut s[k];
+                            let factor = factor.unwrap_or_default();
+                            let spring = |shear| Spring {
+                                shear,
+                                factor,
+                                dt: spring_dt,
+                            };
+                            (Some(spring(lower)), Some(spring(upper)))
                         }
-                        if let Some(up) = upper
-                            && let Some(r) = up.contact(&body, plate, upper_spring)
-                        {
-                            fa += r.force_j;
-                            ta += r.torque_j;
-                            fd += r.dissipative_force_j;
-                            td += r.torque_j;
-                            energy += r.energy;
-                            power += r.dissipation;
-                            upper_force += r.normal_force;
-                            upper_power += r.force_j.dot(up.velocity());
-                            count += 1;
-                            overlap = overlap.max(up.overlap(body.x, body.r) / body.r);
-                        }
-                        // A force F_n kicks the particle over the half-steps on both sides of
-                        // t_n, so its work is F_n . v_n dt with v_n = v_(n-1/2) + F dt / (2 m):
-                        // booked at the half-step velocity alone, a friction that decelerates
-                        // an element by a large fraction of its speed a step (squeezed between
-                        // a platen and the ball) would count |F|^2 dt^2 / (2 m) too much loss
-                        // every step. The contact point's velocity moves by the half kick of
-                        // the total force and torque; the surfaces' torques are their
-                        // dissipative forces' (about the contact point's arm).
+                        None => (None, None),
+                    };
+                    // The dissipative forces of the surfaces and their torques, whose power
+                    // is booked at the full-step velocity (see below).
+                    let (mut fd, mut td) = (DVec3::ZERO, DVec3::ZERO);
+                    if let Some(r) = lower.contact(&body, plate, lower_spring) {
+                        fa += r.force_j;
+                        ta += r.torque_j;
+                        fd += r.dissipative_force_j;
+                        td += r.torque_j;
+                        energy += r.energy;
+                        power += r.dissipation;
+                        force += r.normal_force;
+                        count += 1;
+                        overlap = overlap.max(lower.overlap(body.x, body.r) / body.r);
+                    }
+                    if let Some(up) = upper
+                        && let Some(r) = up.contact(&body, plate, upper_spring)
+                    {
+                        fa += r.force_j;
+                        ta += r.torque_j;
+                        fd += r.dissipative_force_j;
+                        td += r.torque_j;
+                        energy += r.energy;
+                        power += r.dissipation;
+                        upper_force += r.normal_force;
+                        upper_power += r.force_j.dot(up.velocity());
+                        count += 1;
+                        overlap = overlap.max(up.overlap(body.x, body.r) / body.r);
+                    }
+                    // A force F_n kicks the particle over the half-steps on both sides of
+                    // t_n, so its work is F_n . v_n dt with v_n = v_(n-1/2) + F dt / (2 m):
+                    // booked at the half-step velocity alone, a friction that decelerates
+                    // an element by a large fraction of its speed a step (squeezed between
+                    // a platen and the ball) would count |F|^2 dt^2 / (2 m) too much loss
+                    // every step. The contact point's velocity moves by the half kick of
+                    // the total force and torque; the surfaces' torques are their
+                    // dissipative forces' (about the contact point's arm).
+                    if fd != DVec3::ZERO || td != DVec3::ZERO {
                         power -= (fd.dot(fa) * inv_mass[a] + td.dot(ta) * inv_inertia[a]) * half_dt;
-                        f[k] = fa;
-                        t[k] = ta;
-                        if kick {
-                            half_kick(
-                                &mut v[k],
-                                &mut w[k],
-                                fa,
-                                ta,
-                                inv_mass[a],
-                                inv_inertia[a],
-                                half_dt,
-                            );
-                        }
                     }
-                    ContactTotals {
-                        energy,
-                        dissipation: power,
-                        force,
-                        contacts: count,
-                        overlap,
-                        upper_force,
-                        upper_power,
+                    f[k] = fa;
+                    t[k] = ta;
+                    if kick {
+                        half_kick(
+                            &mut v[k],
+                            &mut w[k],
+                            fa,
+                            ta,
+                            inv_mass[a],
+                            inv_inertia[a],
+                            half_dt,
+                        );
                     }
-                })
-                .collect();
+                }
+                ContactTotals {
+                    energy,
+                    dissipation: power,
+                    force,
+                    contacts: count,
+                    overlap,
+                    upper_force,
+                    upper_power,
+                }
+            })
+            .collect();
         parts
             .into_iter()
             .fold(ContactTotals::default(), ContactTotals::add)
