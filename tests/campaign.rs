@@ -500,17 +500,17 @@ fn a_crushing_campaign_gives_the_breakage_forces_and_their_weibull_fit() {
     }
     let (h, fits) = read_csv(&analysis.join("strength.csv"));
     let fit = |n: &str| fits[0][h.iter().position(|c| c == n).unwrap()].to_string();
-    assert_eq!(fit("breakages"), broke.len().to_string());
-    if !broke.is_empty() {
-        let mean = broke.iter().sum::<f64>() / broke.len() as f64;
-        let listed: f64 = fit("breakage_force_mean_N").parse().unwrap();
-        assert!((listed - mean).abs() <= 1e-12 * mean, "{listed} vs {mean}");
-    }
-    if fit("status") == "ok" && broke.len() == 4 {
-        // Without censoring F_0 = (mean of F^m)^(1/m), a power mean: within the forces' span.
-        let f0: f64 = fit("F0_N").parse().unwrap();
-        assert!(stored[0] <= f0 && f0 <= stored[3], "{f0} vs {stored:?}");
-    }
+    // The hcp ball's tip element breaks out in every test (docs/model-notes.md, "Crushing
+    // between platens"), so every test ends in a force drop.
+    assert_eq!(broke.len(), 4, "{runs:?}");
+    assert_eq!(fit("breakages"), "4");
+    let mean = broke.iter().sum::<f64>() / 4.0;
+    let listed: f64 = fit("breakage_force_mean_N").parse().unwrap();
+    assert!((listed - mean).abs() <= 1e-12 * mean, "{listed} vs {mean}");
+    assert_eq!(fit("status"), "ok", "{}", fit("reason"));
+    // Without censoring F_0 = (mean of F^m)^(1/m), a power mean: within the forces' span.
+    let f0: f64 = fit("F0_N").parse().unwrap();
+    assert!(stored[0] <= f0 && f0 <= stored[3], "{f0} vs {stored:?}");
     for f in ["breakage_force_weibull.png", "breakage_force_weibull.svg"] {
         assert!(analysis.join(f).is_file(), "{f}");
     }

@@ -93,11 +93,7 @@ pub fn prepare_all(c: &Campaign, path: &std::path::Path) -> Result<Vec<PreparedS
                 let q = parse_orientation(&s.orientation)?;
                 c.settings()
                     .travel(crush::height(&sample, q))
-                    .map_err(|e| {
-                        bad(e
-                            .to_string()
-                            .replace("--max-displacement-mm", "max_displacement_mm"))
-                    })?;
+                    .map_err(|e| bad(e.to_string()))?;
             }
             Ok(PreparedSample {
                 hash: sample_hash(&sample),

@@ -541,13 +541,7 @@ fn crush_spec(e: &SampleEntry) -> std::result::Result<CrushSpec, String> {
         max_displacement_mm: e.max_displacement_mm,
         stop_force_fraction: e.stop_force_fraction.unwrap_or(DEFAULT_STOP_FORCE_FRACTION),
     };
-    spec.settings().validate().map_err(|err| {
-        // The message names the CLI flag; here the key is what the user wrote.
-        err.to_string()
-            .replace("--speed-m-s", "speed_m_s")
-            .replace("--max-displacement-mm", "max_displacement_mm")
-            .replace("--stop-force-fraction", "stop_force_fraction")
-    })?;
+    spec.settings().validate().map_err(|err| err.to_string())?;
     Ok(spec)
 }
 

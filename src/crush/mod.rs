@@ -86,7 +86,8 @@ impl CrushSettings {
         let v = self.speed_m_s;
         if !(v.is_finite() && v > 0.0) {
             return Err(Error::InvalidInput(format!(
-                "platen speed {v} m/s is invalid: expected a finite number > 0 (--speed-m-s)"
+                "platen speed {v} m/s is invalid: expected a finite number > 0 (--speed-m-s, or \
+                 `speed_m_s` in a campaign)"
             )));
         }
         if let Some(d) = self.max_displacement_m
@@ -94,14 +95,14 @@ impl CrushSettings {
         {
             return Err(Error::InvalidInput(format!(
                 "maximum displacement {d} m is invalid: expected a finite number > 0 \
-                 (--max-displacement-mm)"
+                 (--max-displacement-mm, or `max_displacement_mm` in a campaign)"
             )));
         }
         let f = self.stop_force_fraction;
         if !(0.0..1.0).contains(&f) {
             return Err(Error::InvalidInput(format!(
                 "stop force fraction {f} is invalid: expected a number in [0, 1) of the peak \
-                 force (--stop-force-fraction)"
+                 force (--stop-force-fraction, or `stop_force_fraction` in a campaign)"
             )));
         }
         Ok(())
@@ -116,7 +117,7 @@ impl CrushSettings {
         if d >= height {
             return Err(Error::InvalidInput(format!(
                 "maximum displacement {d:e} m is invalid: the sample is only {height:e} m high; \
-                 expected less (--max-displacement-mm)"
+                 expected less (--max-displacement-mm, or `max_displacement_mm` in a campaign)"
             )));
         }
         Ok(d)

@@ -359,22 +359,21 @@ impl Simulation {
                         }
                         None => (None, None),
                     };
+                    // The surfaces touched, the plate (or wall) first, then the upper platen.
+                    let hits = [
+                        lower
+                            .contact(&body, plate, lower_spring)
+                            .map(|r| (lower, r)),
+                        upper
+                            .and_then(|up| up.contact(&body, plate, upper_spring).map(|r| (up, r))),
+                    ];
                     // The dissipative forces of the surfaces and their torques, whose power
                     // is booked at the full-step velocity (see below).
                     let (mut fd, mut td) = (DVec3::ZERO, DVec3::ZERO);
-                    if let Some(r) = lower.contact(&body, plate, lower_spring) {
-                        fa += r.force_j;
-                        ta += r.torque_j;
-                        fd += r.dissipative_force_j;
-                        td += r.torque_j;
-                        energy += r.energy;
-                        power += r.dissipation;
-                        force += r.normal_force;
-                        count += 1;
-                        overlap = overlap.max(lower.overlap(body.x, body.r) / body.r);
-                    }
-                    if let Some(up) = upper
-                        && let Some(r) = up.contact(&body, plate, upper_spring)
+                    for (side, (surface, r)) in hits
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(k, h)| h.as_ref().map(|h| (k, h)))
                     {
                         fa += r.force_j;
                         ta += r.torque_j;
@@ -382,10 +381,14 @@ impl Simulation {
                         td += r.torque_j;
                         energy += r.energy;
                         power += r.dissipation;
-                        upper_force += r.normal_force;
-                        upper_power += r.force_j.dot(up.velocity());
                         count += 1;
-                        overlap = overlap.max(up.overlap(body.x, body.r) / body.r);
+                        overlap = overlap.max(surface.overlap(body.x, body.r) / body.r);
+                        if side == 0 {
+                            force += r.normal_force;
+                        } else {
+                            upper_force += r.normal_force;
+                            upper_power += r.force_j.dot(surface.velocity());
+                        }
                     }
                     // A force F_n kicks the particle over the half-steps on both sides of
                     // t_n, so its work is F_n . v_n dt with v_n = v_(n-1/2) + F dt / (2 m):
