@@ -1680,7 +1680,8 @@ fn friction_that_stops_a_squeezed_element_is_booked_as_the_energy_it_takes() {
     // takes: booked at the half-step velocities alone, the loss would count
     // (2 mu F_n)^2 dt^2 / (2 m) too much a step, and the balance is off by 4.1e-2 of the
     // energy. Booked at the full-step velocities it is off by 1.2e-3, first order in dt as the
-    // spring's work is (static_friction's module doc): 6.1e-4 and 3.0e-4 at dt / 2 and dt / 4.
+    // spring's work is (static_friction's module doc): 6.1e-4 and 3.0e-4 with this test run
+    // at dt / 2 and dt / 4 (twice and four times the steps).
     let mut p = Params::default();
     p.plate.static_friction = true;
     let sample = particles(&[DVec3::new(0.0, 0.0, R)]);
